@@ -31,10 +31,36 @@ bool RunProjectiveBundleAdjustmentPass(const ProjectiveBundleAdjustmentOptions& 
                                        int* iterations, std::string* message) {
   THROW_CHECK(options.Check());
   const int m = r->num_views(), n = r->num_points();
+  if (r->observations.empty()) {
+    if (iterations) *iterations = 0;
+    if (message) *message = "no observations";
+    return true;
+  }
+  // Conditioning. In pixel coordinates a camera's rows differ in scale by the
+  // focal length (~1e3) and an arbitrary projective frame may put the points
+  // near its plane at infinity; LM then crawls (it stopped at its iteration
+  // limit on real sequences far from the minimum). The problem is solved in
+  // normalised coordinates instead, which changes no projection:
+  //   x' = T x (T the image's similarity, scale s), P' = T P S^{-1}, X' = S X
+  // (S whitens the points' second moment), and the residual in x' divided by
+  // s is exactly the pixel residual, so the cost, the loss and the thresholds
+  // stay in pixels.
+  const Eigen::Matrix3d T = (r->width > 0 && r->height > 0) ? ImageNormalization(r->width, r->height)
+                                                            : Eigen::Matrix3d::Identity();
+  const double s = T(0, 0);
+  const Eigen::Matrix4d S = HomogeneousPointNormalization(r->points);
+  const Eigen::Matrix4d S_inv = S.inverse();
+  const Eigen::Matrix3d T_inv = T.inverse();
   // Row-major copies of the cameras (the residual reads P row-major).
   std::vector<Eigen::Matrix<double, 3, 4, Eigen::RowMajor>> cameras(m);
-  for (int i = 0; i < m; ++i) cameras[i] = r->views[i].P / r->views[i].P.norm();
-  for (auto& X : r->points) X /= X.norm();
+  for (int i = 0; i < m; ++i) {
+    const Matrix34d P = T * r->views[i].P * S_inv;
+    cameras[i] = P / P.norm();
+  }
+  for (auto& X : r->points) {
+    X = S * X;
+    X /= X.norm();
+  }
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
@@ -49,15 +75,11 @@ bool RunProjectiveBundleAdjustmentPass(const ProjectiveBundleAdjustmentOptions& 
   }
   std::vector<char> camera_used(m, 0), point_used(n, 0);
   for (const auto& o : r->observations) {
-    problem.AddResidualBlock(ProjectiveReprojectionCost::Create(o.xy), loss.get(),
+    const Eigen::Vector2d xy = (T * o.xy.homogeneous()).head<2>();
+    problem.AddResidualBlock(ProjectiveReprojectionCost::Create(xy, 1.0 / s), loss.get(),
                              cameras[o.view].data(), r->points[o.point].data());
     camera_used[o.view] = 1;
     point_used[o.point] = 1;
-  }
-  if (r->observations.empty()) {
-    if (iterations) *iterations = 0;
-    if (message) *message = "no observations";
-    return true;
   }
   ceres::ParameterBlockOrdering* ordering = new ceres::ParameterBlockOrdering;
   for (int j = 0; j < n; ++j) {
@@ -92,10 +114,18 @@ bool RunProjectiveBundleAdjustmentPass(const ProjectiveBundleAdjustmentOptions& 
   if (options.verbose) std::cout << summary.FullReport() << std::endl;
   if (iterations) *iterations = static_cast<int>(summary.iterations.size());
   if (message) *message = summary.message;
-  if (summary.IsSolutionUsable()) {
-    for (int i = 0; i < m; ++i) r->views[i].P = cameras[i];
+  const bool usable = summary.IsSolutionUsable();
+  for (int i = 0; i < m; ++i) {
+    // Back to pixels and the input frame (the initial cameras if unusable).
+    const Matrix34d P = usable ? Matrix34d(T_inv * Matrix34d(cameras[i]) * S)
+                               : r->views[i].P;
+    r->views[i].P = P / P.norm();
   }
-  return summary.IsSolutionUsable();
+  for (auto& X : r->points) {
+    X = S_inv * X;
+    X /= X.norm();
+  }
+  return usable;
 }
 
 int FilterObservations(double max_error_px, int min_observations, ProjectiveReconstruction* r,

@@ -39,7 +39,10 @@ struct ProjectiveReprojectionError {
 //   d r / d X      = (P_row1 - (u / w) P_row3) / w  (and likewise with v, row 2).
 class ProjectiveReprojectionCost : public ceres::SizedCostFunction<2, 12, 4> {
  public:
-  explicit ProjectiveReprojectionCost(const Eigen::Vector2d& xy) : xy_(xy) {}
+  // The residual is multiplied by scale (the bundle adjustment works in
+  // normalised image coordinates and scales back to pixels with it).
+  explicit ProjectiveReprojectionCost(const Eigen::Vector2d& xy, double scale = 1.0)
+      : xy_(xy), scale_(scale) {}
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
@@ -49,38 +52,39 @@ class ProjectiveReprojectionCost : public ceres::SizedCostFunction<2, 12, 4> {
     const double v = P[4] * X[0] + P[5] * X[1] + P[6] * X[2] + P[7] * X[3];
     const double w = P[8] * X[0] + P[9] * X[1] + P[10] * X[2] + P[11] * X[3];
     if (w == 0) return false;
-    const double iw = 1.0 / w;
+    const double iw = 1.0 / w, siw = scale_ * iw;
     const double pu = u * iw, pv = v * iw;
-    residuals[0] = pu - xy_.x();
-    residuals[1] = pv - xy_.y();
+    residuals[0] = scale_ * (pu - xy_.x());
+    residuals[1] = scale_ * (pv - xy_.y());
     if (jacobians == nullptr) return true;
     if (jacobians[0] != nullptr) {
       double* J = jacobians[0];  // 2 x 12 row-major
       for (int k = 0; k < 4; ++k) {
-        J[k] = X[k] * iw;
+        J[k] = X[k] * siw;
         J[4 + k] = 0;
-        J[8 + k] = -pu * X[k] * iw;
+        J[8 + k] = -pu * X[k] * siw;
         J[12 + k] = 0;
-        J[16 + k] = X[k] * iw;
-        J[20 + k] = -pv * X[k] * iw;
+        J[16 + k] = X[k] * siw;
+        J[20 + k] = -pv * X[k] * siw;
       }
     }
     if (jacobians[1] != nullptr) {
       double* J = jacobians[1];  // 2 x 4 row-major
       for (int k = 0; k < 4; ++k) {
-        J[k] = (P[k] - pu * P[8 + k]) * iw;
-        J[4 + k] = (P[4 + k] - pv * P[8 + k]) * iw;
+        J[k] = (P[k] - pu * P[8 + k]) * siw;
+        J[4 + k] = (P[4 + k] - pv * P[8 + k]) * siw;
       }
     }
     return true;
   }
 
-  static ceres::CostFunction* Create(const Eigen::Vector2d& xy) {
-    return new ProjectiveReprojectionCost(xy);
+  static ceres::CostFunction* Create(const Eigen::Vector2d& xy, double scale = 1.0) {
+    return new ProjectiveReprojectionCost(xy, scale);
   }
 
  private:
   Eigen::Vector2d xy_;
+  double scale_ = 1.0;
 };
 
 }  // namespace quarch

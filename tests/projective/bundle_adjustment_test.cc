@@ -95,6 +95,17 @@ TEST(ProjectiveReprojectionError, JacobiansMatchNumericDifferentiation) {
     EXPECT_LT((JXe - JXn).norm(), 1e-6 * JXe.norm());
     EXPECT_LT((JPe - JPa).norm(), 1e-12 * JPe.norm());
     EXPECT_LT((JXe - JXa).norm(), 1e-12 * JXe.norm());
+    // With a scale (the BA's normalised coordinates): residual and Jacobians scale.
+    ProjectiveReprojectionCost scaled(o.xy, 0.25);
+    double rs[2];
+    Eigen::Matrix<double, 2, 12, Eigen::RowMajor> JPs;
+    Eigen::Matrix<double, 2, 4, Eigen::RowMajor> JXs;
+    double* js[2] = {JPs.data(), JXs.data()};
+    ASSERT_TRUE(scaled.Evaluate(params, rs, js));
+    EXPECT_NEAR(rs[0], 0.25 * re[0], 1e-12);
+    EXPECT_NEAR(rs[1], 0.25 * re[1], 1e-12);
+    EXPECT_LT((JPs - 0.25 * JPe).norm(), 1e-12 * JPe.norm());
+    EXPECT_LT((JXs - 0.25 * JXe).norm(), 1e-12 * JXe.norm());
   }
 }
 
