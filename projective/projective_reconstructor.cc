@@ -10,12 +10,14 @@
 
 #include "calib/util/check.h"
 #include "calib/util/timer.h"
+#include "projective/initial_pair.h"
 #include "projective/normalization.h"
 
 namespace quarch {
 
 bool ProjectiveReconstructorOptions::Check() const {
-  return two_view.Check() && min_num_matches >= 8 && tracks.Check() && min_num_tracks >= 1 &&
+  return two_view.Check() && min_num_matches >= 8 && initial_pair.Check() &&
+         num_initial_pair_candidates >= 1 && min_initial_pair_parallax >= 0 && tracks.Check() && min_num_tracks >= 1 &&
          min_factorization_views >= 3 && max_factorization_views >= min_factorization_views &&
          min_factorization_tracks >= 8 && factorization.Check() && resection.Check() &&
          triangulation.Check() && bundle_adjustment.Check() && resection_retry_growth >= 1 &&
@@ -42,8 +44,14 @@ std::string ProjectiveReconstructorReport::Summary() const {
     << num_verified_pairs << " kept)\n";
   s << "view graph: " << left_out_images.size() << " images left out of the largest component\n";
   s << tracks.Summary() << "\n";
-  s << "factorization: " << factorization_images.size() << " views x " << factorization_tracks
-    << " tracks; " << factorization.message << "\n";
+  if (initial_pair_num_matches > 0) {
+    s << "initial pair: " << factorization_images.size() << " views, " << factorization_tracks
+      << " tracks; " << initial_pair_num_parallax << " of its " << initial_pair_num_matches
+      << " matches off the dominant homography\n";
+  } else {
+    s << "factorization: " << factorization_images.size() << " views x " << factorization_tracks
+      << " tracks; " << factorization.message << "\n";
+  }
   s << "registration: " << num_resections << " resections, " << num_failed_resections
     << " failed attempts, " << unregistered_images.size() << " images unregistered\n";
   s << bundle_adjustment.Summary() << "\n";
@@ -168,6 +176,100 @@ void IntermediateBundleAdjustment(State* s, const ProjectiveReconstructorOptions
   }
 }
 
+// Initial pair (initial_pair.h): among the num_initial_pair_candidates pairs
+// with most verified matches, the one with most matches off the dominant
+// homography; its canonical cameras, its tracks triangulated, signs made
+// chirality-consistent.
+bool InitializeFromPair(State* s, const std::vector<ProjectiveImagePair>& pairs,
+                        const std::vector<char>& in_component,
+                        const ProjectiveReconstructorOptions& options,
+                        ProjectiveReconstructorReport* report, std::string* why_not) {
+  std::vector<int> order;
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    if (in_component[pairs[p].image1] && in_component[pairs[p].image2] && pairs[p].has_F) {
+      order.push_back(static_cast<int>(p));
+    }
+  }
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return pairs[a].matches.rows() > pairs[b].matches.rows();
+  });
+  if (static_cast<int>(order.size()) > options.num_initial_pair_candidates) {
+    order.resize(options.num_initial_pair_candidates);
+  }
+  int best = -1;
+  InitialPairScore best_score;
+  for (int p : order) {
+    const ProjectiveImagePair& pair = pairs[p];
+    std::vector<Eigen::Vector2d> x1(pair.matches.rows()), x2(pair.matches.rows());
+    for (int k = 0; k < pair.matches.rows(); ++k) {
+      x1[k] = s->Keypoint(pair.image1, pair.matches(k, 0));
+      x2[k] = s->Keypoint(pair.image2, pair.matches(k, 1));
+    }
+    const InitialPairScore score = ScoreInitialPair(x1, x2, options.initial_pair);
+    if (best < 0 || score.num_parallax > best_score.num_parallax) {
+      best = p;
+      best_score = score;
+    }
+  }
+  if (best < 0 || best_score.num_parallax < options.min_initial_pair_parallax) {
+    *why_not = StrCat("no initial pair: the best of ", order.size(), " candidate pairs has ",
+                      best < 0 ? 0 : best_score.num_parallax,
+                      " matches off its dominant homography (at least ",
+                      options.min_initial_pair_parallax,
+                      " needed; planar scene or pure rotation?)");
+    return false;
+  }
+  const ProjectiveImagePair& pair = pairs[best];
+  Matrix34d P1, P2;
+  CanonicalCameras(pair.F, s->T, &P1, &P2);
+  // The canonical P2's sign is arbitrary; with the wrong one every point is
+  // behind one camera (triangulation drops such observations). Choose it so
+  // that most matches have depths of one sign in both views (the product of
+  // the depths does not depend on the sign of X).
+  {
+    int agree = 0;
+    for (int k = 0; k < pair.matches.rows(); ++k) {
+      const Eigen::Vector2d x1 = s->Keypoint(pair.image1, pair.matches(k, 0));
+      const Eigen::Vector2d x2 = s->Keypoint(pair.image2, pair.matches(k, 1));
+      const Eigen::Vector4d X = TriangulateDLT({P1, P2}, {x1, x2}, s->T);
+      agree += ProjectiveDepth(P1, X) * ProjectiveDepth(P2, X) > 0 ? 1 : -1;
+    }
+    if (agree < 0) P2 = -P2;
+  }
+  s->AddView(pair.image1, P1);
+  s->AddView(pair.image2, P2);
+  report->factorization_images = {pair.image1, pair.image2};
+  report->initial_pair_num_matches = best_score.num_matches;
+  report->initial_pair_num_parallax = best_score.num_parallax;
+  for (const auto& te : s->image_tracks[pair.image1]) UpdateTrack(s, te.first, options);
+  report->factorization_tracks = s->rec.num_points();
+  MakeChiralityConsistent(&s->rec);
+  if (s->rec.num_points() < options.min_factorization_tracks / 2) {
+    *why_not = StrCat("initial pair: only ", s->rec.num_points(), " tracks triangulated");
+    return false;
+  }
+  return true;
+}
+
+// Views in the input's image order (not the order of registration), so that
+// the output reads like the database and "consecutive views" means
+// consecutive image ids.
+void SortViewsByImageId(ProjectiveReconstruction* r) {
+  std::vector<int> order(r->num_views());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return r->views[a].image_id < r->views[b].image_id;
+  });
+  std::vector<int> new_index(order.size());
+  std::vector<ProjectiveView> views(order.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    new_index[order[k]] = static_cast<int>(k);
+    views[k] = r->views[order[k]];
+  }
+  r->views = std::move(views);
+  for (auto& o : r->observations) o.view = new_index[o.view];
+}
+
 }  // namespace
 
 ProjectiveReconstructorStatus ReconstructProjective(const ProjectiveInput& input,
@@ -275,11 +377,12 @@ ProjectiveReconstructorStatus ReconstructProjective(const ProjectiveInput& input
   State s;
   s.input = &input;
   s.T = ImageNormalization(input.width, input.height);
+  std::vector<ProjectiveImagePair> component_pairs;
   {
-    std::vector<ProjectiveImagePair> component_pairs;
     for (auto& pair : pairs) {
       if (in_component[pair.image1]) component_pairs.push_back(std::move(pair));
     }
+    pairs.clear();
     std::vector<int> num_keypoints(num_images);
     for (int i = 0; i < num_images; ++i) num_keypoints[i] = static_cast<int>(input.images[i].keypoints.rows());
     s.tracks = BuildTracks(num_keypoints, component_pairs, options.tracks, &report.tracks);
@@ -301,8 +404,17 @@ ProjectiveReconstructorStatus ReconstructProjective(const ProjectiveInput& input
   s.rec.width = input.width;
   s.rec.height = input.height;
 
-  // 4. Complete block and factorization.
+  // 4. Initialization: the initial pair, or a complete block and factorization.
   timer.Restart();
+  if (options.initialization == ProjectiveReconstructorOptions::Initialization::kPair) {
+    std::string why_not;
+    if (!InitializeFromPair(&s, component_pairs, in_component, options, &report, &why_not)) {
+      return finish(ProjectiveReconstructorStatus::kInitializationFailed, why_not);
+    }
+    const double pair_rms = ReprojectionRMS(s.rec);
+    IntermediateBundleAdjustment(&s, options);
+    report.stages.push_back(MakeStage("initial_pair", timer.ElapsedSeconds(), pair_rms, s.rec));
+  } else {
   std::vector<int> block_images;
   std::vector<int> block_tracks;
   {
@@ -422,6 +534,7 @@ ProjectiveReconstructorStatus ReconstructProjective(const ProjectiveInput& input
                   StrCat("only ", s.rec.num_points(), " of the factorization's ",
                          block_tracks.size(), " tracks are inliers after its refinement"));
   }
+  }  // factorization
 
   // 5. Registration: resection and triangulation.
   timer.Restart();
@@ -512,6 +625,7 @@ ProjectiveReconstructorStatus ReconstructProjective(const ProjectiveInput& input
   report.num_tracks_kept = s.rec.num_points();
   report.num_observations = static_cast<int>(s.rec.observations.size());
   report.num_negative_depths = CountNegativeDepths(s.rec);
+  SortViewsByImageId(&s.rec);
   *reconstruction = std::move(s.rec);
   if (!ba_ok) {
     return finish(ProjectiveReconstructorStatus::kBundleAdjustmentFailed,

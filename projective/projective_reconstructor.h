@@ -8,7 +8,13 @@
 //  2. view_graph: connected components of the pair graph; the largest is kept,
 //     the other images are reported as left out.
 //  3. tracks: union-find (tracks.h), inconsistent tracks dropped.
-//  4. factorization: a complete block of views x tracks chosen greedily
+//  4. initial_pair (default, initialization = kPair): among the pairs with
+//     most verified matches, the one with most matches off its dominant
+//     homography (initial_pair.h); its canonical cameras from F, its tracks
+//     triangulated, a robust BA pass. Plane-dominated scenes (a courtyard's
+//     walls) defeat the factorization below: the tracks complete over a block
+//     lie on one wall and the block's camera centres come out wrong.
+//  4'. factorization (initialization = kFactorization): a complete block of views x tracks chosen greedily
 //     (seed: the image with most tracks; then repeatedly the image seeing most
 //     of the block's current tracks, keeping only the tracks seen by all; the
 //     largest block with >= min_factorization_tracks tracks and at most
@@ -27,6 +33,7 @@
 //  6. bundle_adjustment: robust pass, outlier removal, final pass
 //     (bundle_adjustment.h).
 // Signs: chirality-consistent throughout ((P_i X_j)_3 > 0, normalization.h).
+// The output's views are sorted by image_id.
 #pragma once
 
 #include <string>
@@ -34,6 +41,7 @@
 
 #include "projective/bundle_adjustment.h"
 #include "projective/factorization.h"
+#include "projective/initial_pair.h"
 #include "projective/projective_input.h"
 #include "projective/projective_reconstruction.h"
 #include "projective/resection.h"
@@ -51,6 +59,16 @@ struct ProjectiveReconstructorOptions {
   TrackBuilderOptions tracks;
   // Fewer tracks than this (in the largest component) is a failure.
   int min_num_tracks = 30;
+  // How the reconstruction starts: from the initial pair with most parallax
+  // (initial_pair.h; robust to plane-dominated scenes) or from a complete
+  // block by factorization (step 4 above).
+  enum class Initialization { kPair, kFactorization };
+  Initialization initialization = Initialization::kPair;
+  InitialPairOptions initial_pair;
+  // Candidates for the initial pair: the pairs with most verified matches.
+  int num_initial_pair_candidates = 30;
+  // Fewer matches off the dominant homography than this: no initial pair.
+  int min_initial_pair_parallax = 30;
   int min_factorization_views = 3;
   int max_factorization_views = 8;
   int min_factorization_tracks = 40;
@@ -107,7 +125,10 @@ struct ProjectiveReconstructorReport {
   std::vector<int> left_out_images;     // not in the largest component of the view graph
   std::vector<int> unregistered_images;  // in it, but not registered
   TrackBuilderReport tracks;
+  // Initial views: the factorization's block or the initial pair.
   std::vector<int> factorization_images;
+  int initial_pair_num_matches = 0;   // initialization kPair only
+  int initial_pair_num_parallax = 0;
   int factorization_tracks = 0;
   FactorizationSummary factorization;
   int num_resections = 0;

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "projective/factorization.h"
+#include "projective/initial_pair.h"
 #include "projective/normalization.h"
 #include "projective/resection.h"
 #include "projective/triangulation.h"
@@ -89,6 +90,67 @@ double BlockRMS(const std::vector<Eigen::Matrix2Xd>& x, const std::vector<Matrix
   for (size_t i = 0; i < x.size(); ++i)
     for (int j = 0; j < x[i].cols(); ++j, ++n) sum += std::pow(ReprojectionError(P[i], X[j], x[i].col(j)), 2);
   return std::sqrt(sum / n);
+}
+
+// Matches of the two views of a scene whose points are on the plane z = 0
+// except the first num_off_plane ones, which keep their depth.
+void PlanePlusParallax(int num_off_plane, std::vector<Eigen::Vector2d>* x1,
+                       std::vector<Eigen::Vector2d>* x2, SyntheticScene* scene_out) {
+  SyntheticScene s = Scene(2, 400, 0.0, 11);
+  for (int j = num_off_plane; j < s.num_points(); ++j) s.points[j].z() = 0;
+  x1->clear();
+  x2->clear();
+  for (int j = 0; j < s.num_points(); ++j) {
+    const Eigen::Vector3d a = s.P(0) * s.points[j].homogeneous();
+    const Eigen::Vector3d b = s.P(1) * s.points[j].homogeneous();
+    x1->push_back(a.hnormalized());
+    x2->push_back(b.hnormalized());
+  }
+  *scene_out = s;
+}
+
+TEST(InitialPair, ParallaxCountsTheMatchesOffTheDominantPlane) {
+  std::vector<Eigen::Vector2d> x1, x2;
+  SyntheticScene s;
+  InitialPairOptions options;
+  options.homography_error_px = 0.5;
+  PlanePlusParallax(0, &x1, &x2, &s);
+  const InitialPairScore planar = ScoreInitialPair(x1, x2, options);
+  EXPECT_EQ(planar.num_matches, 400);
+  EXPECT_EQ(planar.num_parallax, 0);
+  PlanePlusParallax(100, &x1, &x2, &s);
+  const InitialPairScore mixed = ScoreInitialPair(x1, x2, options);
+  // The off-plane points (depth up to the unit sphere's radius) leave the
+  // plane's homography by more than 0.5 px, but for a few near the plane.
+  EXPECT_GE(mixed.num_parallax, 85);
+  EXPECT_LE(mixed.num_parallax, 100);
+  EXPECT_EQ(mixed.num_parallax + mixed.num_homography_inliers, 400);
+  // Deterministic.
+  EXPECT_EQ(ScoreInitialPair(x1, x2, options).num_parallax, mixed.num_parallax);
+}
+
+TEST(InitialPair, CanonicalCamerasReproduceF) {
+  const SyntheticScene s = Scene(2, 50, 0.0, 12);
+  // F = [e2]_x P2 P1^+ of the true cameras.
+  const Matrix34d P1 = s.P(0), P2 = s.P(1);
+  Eigen::FullPivLU<Eigen::Matrix<double, 3, 4>> lu(P1);
+  const Eigen::Vector4d C = lu.kernel().col(0);
+  const Eigen::Vector3d e2 = P2 * C;
+  Eigen::Matrix3d ex;
+  ex << 0, -e2.z(), e2.y(), e2.z(), 0, -e2.x(), -e2.y(), e2.x(), 0;
+  const Eigen::Matrix<double, 4, 3> P1pinv =
+      P1.transpose() * (P1 * P1.transpose()).inverse();
+  const Eigen::Matrix3d F = ex * P2 * P1pinv;
+  Matrix34d Q1, Q2;
+  CanonicalCameras(F, ImageNormalization(s.width, s.height), &Q1, &Q2);
+  // Every match triangulated from the canonical pair reprojects exactly.
+  for (int j = 0; j < s.num_points(); ++j) {
+    const Eigen::Vector2d a = (P1 * s.points[j].homogeneous()).hnormalized();
+    const Eigen::Vector2d b = (P2 * s.points[j].homogeneous()).hnormalized();
+    const Eigen::Vector4d X = TriangulateDLT({Q1, Q2}, {a, b}, ImageNormalization(s.width, s.height));
+    EXPECT_LT(ReprojectionError(Q1, X, a), 1e-8);
+    EXPECT_LT(ReprojectionError(Q2, X, b), 1e-8);
+  }
 }
 
 TEST(Factorization, ExactDataIsReproduced) {

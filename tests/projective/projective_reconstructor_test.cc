@@ -56,7 +56,7 @@ TEST(ProjectiveReconstructor, ExactDataIsReconstructedExactly) {
   std::vector<std::string> names;
   for (const auto& st : report.stages) names.push_back(st.name);
   EXPECT_EQ(names, (std::vector<std::string>{"two_view_geometry", "view_graph", "tracks",
-                                             "factorization", "registration",
+                                             "initial_pair", "registration",
                                              "bundle_adjustment"}));
 }
 
@@ -133,7 +133,8 @@ TEST(ProjectiveReconstructor, SeveralComponentsKeepsTheLargest) {
   ProjectiveReconstruction rec;
   ProjectiveReconstructorReport report;
   ASSERT_EQ(ReconstructProjective(in.input, Options(), &rec, &report),
-            ProjectiveReconstructorStatus::kSuccess);
+            ProjectiveReconstructorStatus::kSuccess)
+      << report.message;
   EXPECT_EQ(rec.num_views(), 6);
   EXPECT_EQ(report.left_out_images, (std::vector<int>{6, 7, 8}));
   EXPECT_NE(report.message.find("image7.png"), std::string::npos) << report.message;
