@@ -1,12 +1,15 @@
 #include "plugin/exe/calibrate_projective.h"
 
+#include <algorithm>
 #include <cstdlib>
+#include <map>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
 
 #include "calib/util/check.h"
 #include "calib/util/timer.h"
+#include "plugin/exe/self_calibrator.h"
 #include "plugin/projective_json.h"
 #include "plugin/util/option_manager.h"
 
@@ -16,7 +19,8 @@ bool CalibrateProjectiveOptions::Check() const {
   SelfCalibrationMethod m;
   return !input_path.empty() && !output_path.empty() &&
          SelfCalibrationMethodFromString(method, &m) &&
-         (quarch_sdp == "log_det" || quarch_sdp == "max_margin");
+         (quarch_sdp == "log_det" || quarch_sdp == "max_margin") &&
+         (orientation_prior == "consecutive" || orientation_prior == "view_graph");
 }
 
 std::vector<OrientedPair> ParseOrientationPairs(const std::string& text, int num_views) {
@@ -42,6 +46,21 @@ std::vector<OrientedPair> ParseOrientationPairs(const std::string& text, int num
     pairs.push_back(p);
   }
   return pairs;
+}
+
+std::vector<std::pair<int, int>> CovisibilitySpanningTree(const ProjectiveReconstruction& rec) {
+  std::vector<std::vector<int>> views_of_point(rec.num_points());
+  for (const auto& o : rec.observations) views_of_point[o.point].push_back(o.view);
+  std::map<std::pair<int, int>, int> shared;
+  for (auto& views : views_of_point) {
+    std::sort(views.begin(), views.end());
+    views.erase(std::unique(views.begin(), views.end()), views.end());
+    for (size_t a = 0; a < views.size(); ++a)
+      for (size_t b = a + 1; b < views.size(); ++b) ++shared[{views[a], views[b]}];
+  }
+  std::vector<std::pair<std::pair<int, int>, double>> edges;
+  for (const auto& [pair, count] : shared) edges.push_back({pair, static_cast<double>(count)});
+  return MaximumSpanningTree(rec.num_views(), edges);
 }
 
 namespace {
@@ -150,20 +169,41 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
   const ProjectiveReconstruction rec = ReadProjectiveReconstructionJson(options.input_path);
   const double read_seconds = timer.ElapsedSeconds();
   sc.orientation_pairs = ParseOrientationPairs(options.orientation_pairs, rec.num_views());
+  std::string prior = options.orientation_pairs.empty() ? options.orientation_prior : "given";
+  if (prior == "view_graph") {
+    if (rec.observations.empty()) {
+      throw InputError(StrCat(options.input_path, ": --SelfCalibration.orientation_prior "
+                              "view_graph needs observations"));
+    }
+    for (const auto& [i, j] : CovisibilitySpanningTree(rec)) {
+      OrientedPair p;
+      p.i = i;
+      p.j = j;
+      p.over_120 = false;
+      sc.orientation_pairs.push_back(p);
+    }
+  }
 
   out << "Projective reconstruction: " << rec.num_views() << " views, " << rec.num_points()
       << " points, " << rec.observations.size() << " observations, image "
       << rec.width << " x " << rec.height << "\n";
-  out << "Method: " << SelfCalibrationMethodToString(sc.method) << "\n";
+  out << "Method: " << SelfCalibrationMethodToString(sc.method) << ", orientation prior "
+      << prior
+      << (prior == "consecutive" ? "" : StrCat(" (", sc.orientation_pairs.size(), " pairs)"))
+      << "\n";
   const SelfCalibrationResult result = SelfCalibrate(rec, sc);
 
   nlohmann::json j = SelfCalibrationResultToJson(result, rec);
   j["input_path"] = options.input_path;
   j["options"] = {{"method", SelfCalibrationMethodToString(sc.method)},
                   {"quarch_sdp", options.quarch_sdp},
-                  {"orientation_pairs", options.orientation_pairs.empty()
-                                            ? "consecutive views under 120 degrees"
-                                            : options.orientation_pairs},
+                  {"orientation_prior", prior},
+                  {"orientation_pairs", [&] {
+                     nlohmann::json pairs = nlohmann::json::array();
+                     for (const auto& p : sc.orientation_pairs)
+                       pairs.push_back({{"i", p.i}, {"j", p.j}, {"over_120_degrees", p.over_120}});
+                     return pairs;
+                   }()},
                   {"normalize_image_coordinates", options.normalize_image_coordinates}};
   j["read_seconds"] = read_seconds;
   WriteJsonFileAtomically(options.output_path, j);
@@ -198,6 +238,9 @@ int RunCalibrateProjective(int argc, char** argv) {
   manager.AddDefaultOption("SelfCalibration.orientation_pairs", &options.orientation_pairs,
                            "empty: consecutive views under 120 degrees; or \"i-j:under,k-l:over\" "
                            "(view indices from 0)");
+  manager.AddDefaultOption("SelfCalibration.orientation_prior", &options.orientation_prior,
+                           "without orientation_pairs: consecutive (views i, i+1 under 120 "
+                           "degrees) or view_graph (maximum spanning tree on shared points)");
   manager.AddDefaultOption("SelfCalibration.normalize_image_coordinates",
                            &options.normalize_image_coordinates,
                            "normalise image coordinates by the image size first (1/0)");

@@ -21,6 +21,11 @@ struct CalibrateProjectiveOptions {
   // Orientation prior: "" for consecutive views under 120 degrees (the
   // default), or a comma-separated list "i-j:under,k-l:over" of view indices.
   std::string orientation_pairs;
+  // When orientation_pairs is empty: "consecutive" (views i, i + 1 in the
+  // file's order; projective_reconstructor writes them by image_id) or
+  // "view_graph" (a maximum spanning tree of the views weighted by the points
+  // they share; needs observations).
+  std::string orientation_prior = "consecutive";
   // Normalise image coordinates by the image size before self-calibration.
   bool normalize_image_coordinates = true;
 
@@ -30,6 +35,11 @@ struct CalibrateProjectiveOptions {
 // Parses "0-1:under,2-5:over" into pairs; throws InputError on bad syntax or
 // indices outside [0, num_views).
 std::vector<OrientedPair> ParseOrientationPairs(const std::string& text, int num_views);
+
+// Pairs of a maximum spanning tree of the views, weighted by the number of
+// points two views both observe (views that share many points are rarely
+// 120 degrees apart). Empty without observations.
+std::vector<std::pair<int, int>> CovisibilitySpanningTree(const ProjectiveReconstruction& rec);
 
 // The result as JSON (the output format of the command, documented in README).
 nlohmann::json SelfCalibrationResultToJson(const SelfCalibrationResult& result,

@@ -9,6 +9,7 @@ int RunCalibrateProjective(int argc, char** argv);
 int RunDatabaseInfo(int argc, char** argv);
 int RunDatabaseWriteCamera(int argc, char** argv);
 int RunModelConverter(int argc, char** argv);
+int RunProjectiveBundleAdjuster(int argc, char** argv);
 int RunProjectiveReconstructor(int argc, char** argv);
 int RunSelfCalibrator(int argc, char** argv);
 

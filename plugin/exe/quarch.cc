@@ -27,6 +27,8 @@ const std::vector<Command>& Commands() {
        "Set the model and params of one camera of a database (with a backup)."},
       {"model_converter", quarch::RunModelConverter,
        "Convert a COLMAP sparse model between BIN and TXT."},
+      {"projective_bundle_adjuster", quarch::RunProjectiveBundleAdjuster,
+       "Refine a projective reconstruction (JSON) by robust projective bundle adjustment."},
       {"projective_reconstructor", quarch::RunProjectiveReconstructor,
        "Projective reconstruction (JSON) from a database's keypoints and verified matches."},
       {"self_calibrator", quarch::RunSelfCalibrator,

@@ -138,6 +138,53 @@ TEST_F(CalibrateProjectiveTest, BadInputIsAOneLineErrorAndExitOne) {
   EXPECT_FALSE(j["success"].get<bool>());
 }
 
+TEST_F(CalibrateProjectiveTest, ViewGraphPriorFindsTheOrderOfShuffledViews) {
+  // Points seen by 2 consecutive views of the capture only, then the views
+  // written in a shuffled order: "consecutive" in the file pairs views up to
+  // 7 x 60 degrees apart, the covisibility tree pairs neighbours.
+  ProjectiveReconstruction rec = ProjectiveScene(8, 21);
+  std::vector<ProjectiveObservation> kept;
+  for (const auto& o : rec.observations) {
+    const int first = o.point % 7;
+    if (o.view == first || o.view == first + 1) kept.push_back(o);
+  }
+  rec.observations = kept;
+  const std::vector<int> order = {5, 0, 7, 2, 4, 1, 6, 3};  // file index -> capture index
+  std::vector<int> file_index(8);
+  ProjectiveReconstruction shuffled = rec;
+  for (int k = 0; k < 8; ++k) {
+    shuffled.views[k] = rec.views[order[k]];
+    file_index[order[k]] = k;
+  }
+  for (auto& o : shuffled.observations) o.view = file_index[o.view];
+  const std::vector<std::pair<int, int>> tree = CovisibilitySpanningTree(shuffled);
+  ASSERT_EQ(tree.size(), 7u);
+  for (const auto& [i, j] : tree) EXPECT_EQ(std::abs(order[i] - order[j]), 1) << i << "-" << j;
+
+  const fs::path in = dir_ / "shuffled.json";
+  WriteProjectiveReconstructionJson(in.string(), shuffled);
+  CalibrateProjectiveOptions options;
+  options.input_path = in.string();
+  options.output_path = (dir_ / "K.json").string();
+  options.orientation_prior = "view_graph";
+  options.method = "quarch_star_m";
+  std::ostringstream log;
+  const SelfCalibrationResult result = RunCalibrateProjectiveImpl(options, log);
+  ASSERT_EQ(result.status, SelfCalibrationStatus::kSuccess) << log.str();
+  EXPECT_NEAR(result.K(0, 0), 300.0, 1e-3);
+  EXPECT_NEAR(result.K(1, 2), 128.0, 1e-3);
+  const nlohmann::json j = ReadJsonFile(options.output_path);
+  EXPECT_EQ(j["options"]["orientation_prior"], "view_graph");
+  EXPECT_EQ(j["options"]["orientation_pairs"].size(), 7u);
+
+  // Without observations the view graph is an input error.
+  ProjectiveReconstruction cameras_only = shuffled;
+  cameras_only.points.clear();
+  cameras_only.observations.clear();
+  WriteProjectiveReconstructionJson(in.string(), cameras_only);
+  EXPECT_THROW(RunCalibrateProjectiveImpl(options, log), InputError);
+}
+
 TEST(ParseOrientationPairs, Syntax) {
   const auto pairs = ParseOrientationPairs("0-1:under,1-3:over", 4);
   ASSERT_EQ(pairs.size(), 2u);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 #include "calib/util/check.h"
@@ -151,6 +152,58 @@ TEST_F(ProjectiveReconstructorCommandTest, SeveralCamerasNeedACameraId) {
   EXPECT_EQ(report.num_images_of_camera, 5);
   options.camera_id = 7;
   EXPECT_THROW(ProjectiveInputFromDatabase(read, options, nullptr), InputError);
+}
+
+TEST_F(ProjectiveReconstructorCommandTest, BundleAdjusterRefinesAPerturbedReconstruction) {
+  const SyntheticScene scene = MakeScene(8, 0.5, 23);
+  const fs::path db = dir_ / "database.db";
+  WriteSyntheticDatabase(scene, db.string());
+  const fs::path pjson = dir_ / "P.json";
+  CommandResult r = RunQuarch("projective_reconstructor --database_path " + db.string() +
+                              " --output_path " + pjson.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  nlohmann::json report;
+  ProjectiveReconstruction rec = ReadProjectiveReconstructionJson(pjson.string(), &report);
+  const double rms = report["bundle_adjustment"]["final_rms_px"].get<double>();
+  // Views come by image_id, whatever the order of registration.
+  for (int v = 1; v < rec.num_views(); ++v) EXPECT_LT(rec.views[v - 1].image_id, rec.views[v].image_id);
+
+  // Perturb the points (a few px of reprojection error) and refine.
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 1e-2);
+  for (auto& X : rec.points) {
+    X /= X.norm();
+    for (int k = 0; k < 4; ++k) X(k) += noise(rng);
+  }
+  const fs::path perturbed = dir_ / "perturbed.json";
+  WriteProjectiveReconstructionJson(perturbed.string(), rec);
+  const fs::path refined = dir_ / "refined.json";
+  r = RunQuarch("projective_bundle_adjuster --input_path " + perturbed.string() +
+                " --output_path " + refined.string() +
+                " --ProjectiveBundleAdjustment.num_threads 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  nlohmann::json refined_report;
+  const ProjectiveReconstruction out = ReadProjectiveReconstructionJson(refined.string(), &refined_report);
+  EXPECT_EQ(out.num_views(), rec.num_views());
+  const auto& ba = refined_report["bundle_adjustment"];
+  EXPECT_GT(ba["initial_rms_px"].get<double>(), 2 * rms) << ba.dump();
+  EXPECT_LT(ba["final_rms_px"].get<double>(), 1.01 * rms) << ba.dump();
+  EXPECT_EQ(refined_report["input_path"], perturbed.string());
+
+  // Bad input: a missing file; cameras without points.
+  r = RunQuarch("projective_bundle_adjuster --input_path " + (dir_ / "none.json").string() +
+                " --output_path " + (dir_ / "o.json").string());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(ErrorLine(r.output).find("ERROR: "), std::string::npos) << r.output;
+  ProjectiveReconstruction cameras_only = rec;
+  cameras_only.points.clear();
+  cameras_only.observations.clear();
+  WriteProjectiveReconstructionJson((dir_ / "cams.json").string(), cameras_only);
+  r = RunQuarch("projective_bundle_adjuster --input_path " + (dir_ / "cams.json").string() +
+                " --output_path " + (dir_ / "o.json").string());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("no points or observations"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir_ / "o.json"));
 }
 
 }  // namespace
