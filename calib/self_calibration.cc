@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "calib/diac.h"
+#include "calib/linear_daq.h"
 #include "calib/quarc.h"
 #include "calib/util/check.h"
 #include "calib/util/timer.h"
@@ -75,6 +76,15 @@ const char* SelfCalibrationStatusToString(SelfCalibrationStatus status) {
   return "UNKNOWN";
 }
 
+bool IsPlausibleK(const Eigen::Matrix3d& K, const SelfCalibrationOptions& options) {
+  const double fx = K(0, 0), fy = K(1, 1);
+  if (!(fx > 0 && fy > 0)) return false;
+  const double aspect = fy / fx;
+  return std::abs(K(0, 1)) <= options.multistart_max_relative_skew * fx &&
+         aspect <= options.multistart_max_aspect_ratio &&
+         aspect >= 1.0 / options.multistart_max_aspect_ratio;
+}
+
 bool SelfCalibrationOptions::Check() const {
   return multistart_max_relative_skew >= 0 && multistart_max_aspect_ratio >= 1 &&
          sign_correction.Check() && quarch_plane.Check() && lm.Check() && constrained_lm.Check();
@@ -104,6 +114,34 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                     StrCat("bad orientation pair (", p.i, ", ", p.j, ") for ", n, " views"));
     }
   }
+  for (int i : options.calibration_views) {
+    if (i < 0 || i >= n) {
+      return finish(SelfCalibrationStatus::kInvalidInput,
+                    StrCat("calibration view ", i, " out of range for ", n, " views"));
+    }
+  }
+  if (!options.calibration_views.empty() && options.calibration_views.size() < 3) {
+    return finish(SelfCalibrationStatus::kTooFewViews,
+                  StrCat("self-calibration needs at least 3 calibration views, got ",
+                         options.calibration_views.size()));
+  }
+  // The views whose infinite homographies give the plane and the DIAC (all by
+  // default); the upgrade applies to every view.
+  std::vector<int> cal_views = options.calibration_views;
+  if (cal_views.empty()) {
+    cal_views.resize(n);
+    for (int i = 0; i < n; ++i) cal_views[i] = i;
+  }
+  std::vector<std::pair<int, int>> cost_pairs = options.cost_pairs;
+  if (cost_pairs.empty() && !options.calibration_views.empty()) {
+    for (size_t a = 0; a < cal_views.size(); ++a)
+      for (size_t b = a + 1; b < cal_views.size(); ++b) cost_pairs.emplace_back(cal_views[a], cal_views[b]);
+  }
+  auto subset = [&](const std::vector<Matrix34d>& cams) {
+    std::vector<Matrix34d> out;
+    for (int i : cal_views) out.push_back(cams[i]);
+    return out;
+  };
   for (const auto& [i, j] : options.cost_pairs) {
     if (i < 0 || j < 0 || i >= n || j >= n || i == j) {
       return finish(SelfCalibrationStatus::kInvalidInput,
@@ -198,7 +236,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
 
   // Stage 3: the plane at infinity, minimising (18) from x = 0.
   timer.Restart();
-  const ModulusCost cost(PQ, options.cost_pairs);
+  const ModulusCost cost(PQ, cost_pairs);
   const std::vector<Lmi2> lmis = QuarchLmis(PQ, pairs);
   Eigen::Vector3d x = Eigen::Vector3d::Zero();
   if (options.start_plane.squaredNorm() > 0) {
@@ -306,8 +344,8 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       if (s.termination_type == TerminationType::kFailure && s.iterations == 0) continue;
       if (s.termination_type == TerminationType::kNoConvergence) continue;
       const Eigen::Vector4d pq(xs(0), xs(1), xs(2), 1.0);
-      const DiacResult dr = EstimateDiac(
-          InfiniteHomographies(TransformCameras(PQ, AffineTransform(pq)), Eigen::Vector4d::UnitW()));
+      const DiacResult dr = EstimateDiac(InfiniteHomographies(
+          subset(TransformCameras(PQ, AffineTransform(pq))), Eigen::Vector4d::UnitW()));
       // Rank: 2 = DIAC positive definite and K plausible (|skew| / fx and the
       // aspect ratio within the multistart_* bounds: a loose prior used only
       // to choose between minima; with noise a wrong minimum can have the
@@ -330,6 +368,41 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
         x = xs;
       }
     }
+    // Fallback (beyond the paper, see linear_daq.h): no minimum of (18) gave
+    // a plausible K. Near-degenerate projective reconstructions (scenes of
+    // walls) put the modulus minima off; the plane of the linear DAQ with
+    // weak priors (f ~ image size, principal point ~ centre, skew ~ 0,
+    // aspect ~ 1) is kept instead if its K is plausible. The metric bundle
+    // adjustment then refines every intrinsic freely.
+    std::string fallback_message;
+    if (std::isfinite(best) && best_rank < 2 && options.multistart_linear_daq_fallback) {
+      const LinearDaqResult daq = EstimateLinearDaqWithPriors(subset(Pc));
+      if (daq.success) {
+        const Eigen::Vector4d q = sQ * HQinvT * daq.plane_at_infinity;
+        if (std::abs(q(3)) > 1e-12 * q.norm()) {
+          const Eigen::Vector3d xd = q.head<3>() / q(3);
+          const DiacResult dr = EstimateDiac(InfiniteHomographies(
+              subset(TransformCameras(PQ, AffineTransform(Eigen::Vector4d(xd(0), xd(1), xd(2), 1.0)))),
+              Eigen::Vector4d::UnitW()));
+          const double aspect = dr.success() ? dr.K(1, 1) / dr.K(0, 0) : 0.0;
+          if (dr.success() &&
+              std::abs(dr.K(0, 1)) <= options.multistart_max_relative_skew * dr.K(0, 0) &&
+              aspect <= options.multistart_max_aspect_ratio &&
+              aspect >= 1.0 / options.multistart_max_aspect_ratio) {
+            x = xd;
+            best_rank = 2;
+            best_s.final_cost = cost.Cost(xd);
+            best_s.min_lmi_eigenvalue =
+                MinLmiEigenvalue(lmis, Eigen::Vector4d(xd(0), xd(1), xd(2), 1.0));
+            fallback_message = StrCat("; no modulus minimum gave a plausible K: kept the plane "
+                                      "of the linear DAQ with priors (cost ", best_s.final_cost,
+                                      ")");
+          } else {
+            fallback_message = "; no modulus minimum gave a plausible K, nor did the linear DAQ";
+          }
+        }
+      }
+    }
     if (!std::isfinite(best)) {
       result.termination_type = TerminationType::kNoConvergence;
       result.iterations = total_sdps;
@@ -342,9 +415,12 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       result.min_lmi_eigenvalue_iterates = best_s.min_lmi_eigenvalue;
       opt_message = StrCat("multistart constrained LM (22): ", runs, " starts, ", total_sdps,
                            " SDPs; kept cost ", best_s.final_cost,
-                           best_rank == 2   ? " (DIAC positive definite, K plausible)"
-                           : best_pd        ? " (DIAC positive definite)"
-                                            : " (no DIAC positive definite)");
+                           best_rank == 2 && fallback_message.empty()
+                               ? " (DIAC positive definite, K plausible)"
+                           : best_pd ? " (DIAC positive definite)"
+                                     : " (no DIAC positive definite)",
+                           fallback_message);
+      result.used_linear_daq_fallback = !fallback_message.empty() && best_rank == 2;
     }
   } else if (options.method == SelfCalibrationMethod::kQuarchStarM) {
     const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x, options.constrained_lm);
@@ -390,7 +466,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   timer.Restart();
   const Eigen::Matrix4d HA = AffineTransform(plane_q);
   const std::vector<Matrix34d> PA = TransformCameras(PQ, HA);
-  const DiacResult diac = EstimateDiac(InfiniteHomographies(PA, Eigen::Vector4d::UnitW()));
+  const DiacResult diac = EstimateDiac(InfiniteHomographies(subset(PA), Eigen::Vector4d::UnitW()));
   result.diac_relative_residual = diac.relative_residual;
   if (!diac.success()) {
     result.stages.push_back({"metric", timer.ElapsedSeconds(), diac.message});

@@ -69,7 +69,15 @@ struct SelfCalibrationOptions {
   QuarchPlaneSdp quarch_sdp = QuarchPlaneSdp::kLogDet;  // default (19)
   // QUARC LP: also require the scene points on the centres' side.
   bool quarc_use_points = false;  // default false (cameras only, as [17])
-  // Pairs of the modulus cost (18); empty: all pairs i < j.
+  // Views whose infinite homographies give the plane at infinity (the modulus
+  // cost's default pairs, the DIAC, the linear DAQ fallback); empty: all. The
+  // sign correction and the upgrade apply to every view. For reconstructions
+  // where some views are poorly determined projectively (e.g. the views far
+  // from the initial pair of a plane-dominated scene). At least 3 if given.
+  // The orientation pairs should be among these views.
+  std::vector<int> calibration_views;
+  // Pairs of the modulus cost (18); empty: all pairs i < j (of the
+  // calibration views).
   std::vector<std::pair<int, int>> cost_pairs;
   // If nonzero: the LM starts at this plane (input frame, in pixel
   // coordinates) instead of the initial plane (benchmarks: the "same minimum"
@@ -84,6 +92,10 @@ struct SelfCalibrationOptions {
   // quarch_multistart: also 8 diagonal starts run by the unconstrained LM
   // (kept only if they converge inside the QUARCH set).
   bool multistart_diagonal_starts = true;  // default true
+  // quarch_multistart: when no minimum gives a plausible K, fall back to the
+  // plane of the linear DAQ with weak priors if its K is plausible
+  // (linear_daq.h; reported in the result).
+  bool multistart_linear_daq_fallback = true;  // default true
   // Normalise image coordinates with the image size (when known).
   bool normalize_image_coordinates = true;  // default true
   SignCorrectionOptions sign_correction;
@@ -107,6 +119,11 @@ enum class SelfCalibrationStatus {
 };
 
 const char* SelfCalibrationStatusToString(SelfCalibrationStatus status);
+
+// The multistart's loose plausibility test of a K (K(2,2) = 1): |skew| <=
+// multistart_max_relative_skew * fx and fy / fx within
+// [1 / multistart_max_aspect_ratio, multistart_max_aspect_ratio].
+bool IsPlausibleK(const Eigen::Matrix3d& K, const SelfCalibrationOptions& options);
 
 struct StageReport {
   std::string name;
@@ -135,6 +152,8 @@ struct SelfCalibrationResult {
   std::vector<Eigen::Vector3d> metric_points;
 
   // Diagnostics.
+  // quarch_multistart only: the plane is the linear DAQ fallback's.
+  bool used_linear_daq_fallback = false;
   double initial_cost = 0.0;  // (18) at the initial plane
   double final_cost = 0.0;
   int iterations = 0;

@@ -79,6 +79,7 @@ struct State {
   std::vector<int> point_track;  // point -> track
   ProjectiveReconstruction rec;
   Eigen::Matrix3d T = Eigen::Matrix3d::Identity();
+  std::vector<int> registration_order;  // images, in the order they were registered
 
   Eigen::Vector2d Keypoint(int image, int keypoint) const {
     return input->images[image].keypoints.row(keypoint).transpose();
@@ -98,6 +99,7 @@ struct State {
     v.P = P;
     image_view[image] = rec.num_views();
     rec.views.push_back(v);
+    registration_order.push_back(image);
     return rec.num_views() - 1;
   }
   int AddPoint(int track, const Eigen::Vector4d& X) {
@@ -625,6 +627,7 @@ ProjectiveReconstructorStatus ReconstructProjective(const ProjectiveInput& input
   report.num_tracks_kept = s.rec.num_points();
   report.num_observations = static_cast<int>(s.rec.observations.size());
   report.num_negative_depths = CountNegativeDepths(s.rec);
+  report.registration_order = s.registration_order;
   SortViewsByImageId(&s.rec);
   *reconstruction = std::move(s.rec);
   if (!ba_ok) {

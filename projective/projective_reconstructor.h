@@ -131,6 +131,10 @@ struct ProjectiveReconstructorReport {
   int initial_pair_num_parallax = 0;
   int factorization_tracks = 0;
   FactorizationSummary factorization;
+  // Images (indices into ProjectiveInput::images) in the order they were
+  // registered: the initial views first. Views registered early are the best
+  // determined projectively (drift grows along the order).
+  std::vector<int> registration_order;
   int num_resections = 0;
   int num_failed_resections = 0;
   ProjectiveBundleAdjustmentSummary bundle_adjustment;  // the final stage

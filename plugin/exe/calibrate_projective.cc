@@ -169,6 +169,25 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
   const ProjectiveReconstruction rec = ReadProjectiveReconstructionJson(options.input_path);
   const double read_seconds = timer.ElapsedSeconds();
   sc.orientation_pairs = ParseOrientationPairs(options.orientation_pairs, rec.num_views());
+  {
+    std::stringstream all(options.calibration_views);
+    std::string item;
+    while (std::getline(all, item, ',')) {
+      if (item.empty()) continue;
+      size_t used = 0;
+      int v = -1;
+      try {
+        v = std::stoi(item, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != item.size() || v < 0 || v >= rec.num_views()) {
+        throw InputError(StrCat("--SelfCalibration.calibration_views: \"", item,
+                                "\" is not a view index in 0..", rec.num_views() - 1));
+      }
+      sc.calibration_views.push_back(v);
+    }
+  }
   std::string prior = options.orientation_pairs.empty() ? options.orientation_prior : "given";
   if (prior == "view_graph") {
     if (rec.observations.empty()) {
@@ -204,6 +223,7 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
                        pairs.push_back({{"i", p.i}, {"j", p.j}, {"over_120_degrees", p.over_120}});
                      return pairs;
                    }()},
+                  {"calibration_views", sc.calibration_views},
                   {"normalize_image_coordinates", options.normalize_image_coordinates}};
   j["read_seconds"] = read_seconds;
   WriteJsonFileAtomically(options.output_path, j);
@@ -241,6 +261,9 @@ int RunCalibrateProjective(int argc, char** argv) {
   manager.AddDefaultOption("SelfCalibration.orientation_prior", &options.orientation_prior,
                            "without orientation_pairs: consecutive (views i, i+1 under 120 "
                            "degrees) or view_graph (maximum spanning tree on shared points)");
+  manager.AddDefaultOption("SelfCalibration.calibration_views", &options.calibration_views,
+                           "empty: all; or \"0,3,4\": the views whose infinite homographies "
+                           "give the plane at infinity and K (every view is upgraded)");
   manager.AddDefaultOption("SelfCalibration.normalize_image_coordinates",
                            &options.normalize_image_coordinates,
                            "normalise image coordinates by the image size first (1/0)");

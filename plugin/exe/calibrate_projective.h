@@ -26,6 +26,9 @@ struct CalibrateProjectiveOptions {
   // "view_graph" (a maximum spanning tree of the views weighted by the points
   // they share; needs observations).
   std::string orientation_prior = "consecutive";
+  // Views that give the plane at infinity and the DIAC, comma-separated view
+  // indices ("" = all); every view is upgraded.
+  std::string calibration_views;
   // Normalise image coordinates by the image size before self-calibration.
   bool normalize_image_coordinates = true;
 
