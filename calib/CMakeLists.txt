@@ -20,7 +20,10 @@ quarch_glob_sources(QUARCH_CALIB_SOURCES ${CMAKE_CURRENT_SOURCE_DIR})
 list(FILTER QUARCH_CALIB_SOURCES EXCLUDE REGEX ".*/calib/sdp/.*")
 if(QUARCH_CALIB_SOURCES)
   add_library(quarch_calib STATIC ${QUARCH_CALIB_SOURCES})
-  target_link_libraries(quarch_calib PUBLIC quarch_util quarch_sdp Ceres::ceres CGAL::CGAL)
+  # OpenCV: solvePnPRansac for the re-registration of views (metric_registration.h).
+  target_link_libraries(quarch_calib PUBLIC quarch_util quarch_sdp Ceres::ceres CGAL::CGAL
+                        ${OpenCV_LIBS})
+  target_include_directories(quarch_calib PUBLIC ${OpenCV_INCLUDE_DIRS})
 else()
   add_library(quarch_calib INTERFACE)
   target_link_libraries(quarch_calib INTERFACE quarch_util quarch_sdp Ceres::ceres CGAL::CGAL)

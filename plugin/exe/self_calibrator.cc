@@ -198,11 +198,64 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   log << "Method " << SelfCalibrationMethodToString(sc.method) << ", "
       << sc.orientation_pairs.size() << " pairs under 120 degrees ("
       << options.orientation_prior << ")\n";
-  const SelfCalibrationResult calibration = SelfCalibrate(projective, sc);
+  SelfCalibrationResult calibration = SelfCalibrate(projective, sc);
   PrintSelfCalibrationStages(calibration, log);
   report["self_calibration"] = SelfCalibrationResultToJson(calibration, projective);
   report["self_calibration"].erase("metric_points");
   report["self_calibration"].erase("metric_cameras");
+  // Retry on the views registered first (see SelfCalibratorOptions).
+  const int num_retry = std::min(options.retry_calibration_views, projective.num_views());
+  if (num_retry >= 3 && num_retry < projective.num_views() &&
+      (!calibration.success() || !IsPlausibleK(calibration.K, sc))) {
+    SelfCalibrationOptions retry = sc;
+    std::map<int, int> view_of_input;  // input image index -> view
+    for (size_t k = 0; k < input.images.size(); ++k) {
+      auto it = view_of_image.find(input.images[k].image_id);
+      if (it != view_of_image.end()) view_of_input[static_cast<int>(k)] = it->second;
+    }
+    for (int image : projective_report.registration_order) {
+      if (static_cast<int>(retry.calibration_views.size()) >= num_retry) break;
+      auto it = view_of_input.find(image);
+      if (it != view_of_input.end()) retry.calibration_views.push_back(it->second);
+    }
+    std::vector<char> in_subset(projective.num_views(), 0);
+    for (int v : retry.calibration_views) in_subset[v] = 1;
+    std::vector<std::pair<std::pair<int, int>, double>> edges;
+    for (const auto& pair : input.pairs) {
+      auto a = view_of_image.find(input.images[pair.image1].image_id);
+      auto b = view_of_image.find(input.images[pair.image2].image_id);
+      if (a == view_of_image.end() || b == view_of_image.end()) continue;
+      if (!in_subset[a->second] || !in_subset[b->second]) continue;
+      edges.push_back({{a->second, b->second}, static_cast<double>(pair.matches.rows())});
+    }
+    retry.orientation_pairs.clear();
+    for (const auto& [i, j] : MaximumSpanningTree(projective.num_views(), edges)) {
+      OrientedPair p;
+      p.i = i;
+      p.j = j;
+      p.over_120 = false;
+      retry.orientation_pairs.push_back(p);
+    }
+    log << "K " << (calibration.success() ? "implausible" : "not found")
+        << ": again with the plane at infinity from the " << retry.calibration_views.size()
+        << " views registered first\n";
+    const SelfCalibrationResult second = SelfCalibrate(projective, retry);
+    PrintSelfCalibrationStages(second, log);
+    nlohmann::json names = nlohmann::json::array();
+    for (int v : retry.calibration_views) names.push_back(projective.views[v].name);
+    report["self_calibration_retry"] = {
+        {"reason", calibration.success() ? "implausible K" : calibration.message},
+        {"calibration_views", names},
+        {"status", SelfCalibrationStatusToString(second.status)},
+        {"message", second.message},
+        {"used", second.success() && IsPlausibleK(second.K, retry)}};
+    if (second.success() && IsPlausibleK(second.K, retry)) {
+      calibration = second;
+      report["self_calibration"] = SelfCalibrationResultToJson(calibration, projective);
+      report["self_calibration"].erase("metric_points");
+      report["self_calibration"].erase("metric_cameras");
+    }
+  }
   timings["self_calibration"] = timer.ElapsedSeconds();
   if (!calibration.success()) {
     throw InputError(StrCat("self-calibration failed (",
@@ -235,8 +288,29 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   MetricBundleAdjustmentOptions ba = options.metric_ba;
   THROW_CHECK(MetricCameraModelFromName(options.camera_model, &ba.camera_model));
   MetricReconstruction metric = MetricReconstructionFromSelfCalibration(projective, calibration);
+  Eigen::Matrix3d K_ba_start = calibration.K;
+  {
+    std::vector<Eigen::Matrix3d> view_K;
+    for (const auto& d : calibration.metric_decompositions) view_K.push_back(d.K);
+    MetricRegistrationOptions reg_options = options.metric_registration;
+    reg_options.seed_bundle_adjustment.num_threads = options.metric_ba.num_threads;
+    const MetricRegistrationSummary reg = RegisterInconsistentViews(
+        calibration.K, view_K, reg_options, input.width, input.height, &metric, &K_ba_start);
+    if (!reg.seed_bundle_adjustment.empty()) log << "seed views: " << reg.seed_bundle_adjustment << "\n";
+    log << "registration: " << reg.message << "\n";
+    auto names = [&](const std::vector<int>& views) {
+      nlohmann::json j = nlohmann::json::array();
+      for (int v : views) j.push_back(metric.views[v].name);
+      return j;
+    };
+    report["metric_registration"] = {{"num_seed_views", reg.num_seed_views},
+                                     {"resected_views", names(reg.resected_views)},
+                                     {"kept_as_decomposed", names(reg.failed_views)},
+                                     {"num_points_triangulated", reg.num_points_triangulated},
+                                     {"message", reg.message}};
+  }
   MetricBundleAdjustmentSummary ba_summary;
-  const bool ba_ok = MetricBundleAdjust(ba, calibration.K, input.width, input.height, &metric,
+  const bool ba_ok = MetricBundleAdjust(ba, K_ba_start, input.width, input.height, &metric,
                                         &result.camera, &ba_summary);
   log << ba_summary.Summary() << "\n";
   timings["metric_bundle_adjustment"] = timer.ElapsedSeconds();

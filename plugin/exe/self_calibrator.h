@@ -7,8 +7,11 @@
 //   4. the orientation prior of the QUARCH LMIs from the view graph: a
 //      maximum spanning tree on the verified inlier counts (views sharing many
 //      matches are rarely 120 degrees apart), each pair "under 120 degrees";
-//   5. self-calibration (calib/self_calibration.h) and the metric upgrade;
-//      refuse a metric motion without rotation (pure translation);
+//   5. self-calibration (calib/self_calibration.h) and the metric upgrade; if
+//      K is implausible, again with the plane from the views registered first
+//      (retry_calibration_views); refuse a metric motion without rotation
+//      (pure translation); views whose upgraded camera disagrees with K are
+//      re-registered by PnP (calib/metric_registration.h);
 //   6. a metric bundle adjustment with one shared camera of the chosen COLMAP
 //      model (calib/metric_bundle_adjustment.h);
 //   7. the sparse model (BIN or TXT) and report.json into the output folder;
@@ -24,6 +27,7 @@
 #include <vector>
 
 #include "calib/metric_bundle_adjustment.h"
+#include "calib/metric_registration.h"
 #include "calib/self_calibration.h"
 #include "projective/projective_reconstructor.h"
 
@@ -58,7 +62,15 @@ struct SelfCalibratorOptions {
   // Largest relative rotation below this (degrees) is refused as a pure
   // translation.
   double min_rotation_deg = 2.0;
+  // When the self-calibrated K is implausible (IsPlausibleK) or the
+  // self-calibration fails, retry with the plane and the DIAC from the first
+  // this many views of the projective registration order (the best
+  // determined; drift grows along it), every view still upgraded. 0: no retry.
+  int retry_calibration_views = 6;
   ProjectiveReconstructorOptions projective;
+  // Views whose upgraded camera disagrees with K are re-registered by PnP
+  // before the metric BA (calib/metric_registration.h).
+  MetricRegistrationOptions metric_registration;
   MetricBundleAdjustmentOptions metric_ba;
 
   bool Check() const;
