@@ -175,7 +175,11 @@ bool ProjectiveBundleAdjust(const ProjectiveBundleAdjustmentOptions& options,
   summary->outlier_threshold_px = options.outlier_threshold_px;
   int it1 = 0;
   std::string m1;
-  bool ok = RunProjectiveBundleAdjustmentPass(options, false, r, &it1, &m1);
+  ProjectiveBundleAdjustmentOptions first = options;
+  if (options.outlier_threshold_px > 0 && options.first_pass_function_tolerance > 0) {
+    first.function_tolerance = options.first_pass_function_tolerance;
+  }
+  bool ok = RunProjectiveBundleAdjustmentPass(first, false, r, &it1, &m1);
   summary->first_pass_rms_px = ReprojectionRMS(*r);
   summary->num_iterations = it1;
   summary->message = StrCat("pass 1: ", m1);

@@ -28,7 +28,10 @@ struct ProjectiveBundleAdjustmentOptions {
   // loss. The final pass may use the trivial loss.
   bool final_pass_trivial_loss = true;
   int max_num_iterations = 100;
-  double function_tolerance = 1e-8;
+  double function_tolerance = 1e-8;  // the final pass (or the only one)
+  // The robust first pass only locates the inliers: a looser tolerance (as
+  // the metric BA's first pass). <= 0: function_tolerance.
+  double first_pass_function_tolerance = 1e-6;
   double gradient_tolerance = 1e-12;
   double parameter_tolerance = 1e-10;
   // <= 0: std::thread::hardware_concurrency().
