@@ -14,6 +14,7 @@
 
 #include "calib/self_calibration.h"
 #include "calib/util/check.h"
+#include "tests/calib/metric_scene.h"
 #include "tests/synthetic/synthetic_scene.h"
 
 namespace quarch {
@@ -32,23 +33,7 @@ SyntheticSceneOptions SceneOptions(uint64_t seed) {
 }
 
 MetricReconstruction ToMetric(const SyntheticScene& scene) {
-  MetricReconstruction r;
-  for (int i = 0; i < scene.num_views(); ++i) {
-    MetricView v;
-    v.image_id = i + 1;
-    v.R = scene.R[i];
-    v.t = scene.t[i];
-    r.views.push_back(v);
-  }
-  r.points = scene.points;
-  for (const auto& so : scene.observations) {
-    ProjectiveObservation o;
-    o.view = so.view;
-    o.point = so.point;
-    o.xy = so.xy;
-    r.observations.push_back(o);
-  }
-  return r;
+  return test::TrueMetricReconstruction(scene);
 }
 
 // COLMAP's distortion, written out independently of the library (expanded

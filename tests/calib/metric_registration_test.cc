@@ -9,6 +9,7 @@
 
 #include "calib/linear_daq.h"
 #include "calib/self_calibration.h"
+#include "tests/calib/metric_scene.h"
 #include "tests/calib/projective_scene.h"
 #include "tests/synthetic/synthetic_scene.h"
 
@@ -24,20 +25,6 @@ SyntheticScene Scene(int views, double noise, uint64_t seed) {
   return GenerateSyntheticScene(o);
 }
 
-MetricReconstruction TrueReconstruction(const SyntheticScene& s) {
-  MetricReconstruction r;
-  for (int i = 0; i < s.num_views(); ++i) {
-    MetricView v;
-    v.image_id = i + 1;
-    v.R = s.R[i];
-    v.t = s.t[i];
-    r.views.push_back(v);
-  }
-  r.points = s.points;
-  for (const auto& o : s.observations) r.observations.push_back({o.view, o.point, o.xy, -1});
-  return r;
-}
-
 MetricRegistrationOptions Options() {
   MetricRegistrationOptions o;
   o.seed_bundle_adjustment.num_threads = 1;
@@ -46,7 +33,7 @@ MetricRegistrationOptions Options() {
 
 TEST(MetricRegistration, ReRegistersTheViewsThatDisagreeWithK) {
   const SyntheticScene s = Scene(8, 0.0, 3);
-  MetricReconstruction r = TrueReconstruction(s);
+  MetricReconstruction r = test::TrueMetricReconstruction(s);
   // Views 5 and 6 were upgraded badly: a wrong pose and a K_i far from K;
   // the points they alone would fix are perturbed too.
   std::vector<Eigen::Matrix3d> view_K(8, s.K);
@@ -73,7 +60,7 @@ TEST(MetricRegistration, ReRegistersTheViewsThatDisagreeWithK) {
 
 TEST(MetricRegistration, NothingToDoOrTooFewSeeds) {
   const SyntheticScene s = Scene(6, 0.5, 4);
-  MetricReconstruction r = TrueReconstruction(s);
+  MetricReconstruction r = test::TrueMetricReconstruction(s);
   const MetricReconstruction before = r;
   std::vector<Eigen::Matrix3d> view_K(6, s.K);
   Eigen::Matrix3d K_out;

@@ -16,25 +16,33 @@ namespace test {
 
 struct CommandResult {
   int exit_code = -1;
-  std::string output;  // stdout and stderr together
+  std::string out;     // stdout
+  std::string err;     // stderr
+  std::string output;  // stdout then stderr
 };
 
 // Runs build/bin/quarch with the given arguments (a shell command line).
 inline CommandResult RunQuarch(const std::string& args) {
   static int counter = 0;
-  const std::filesystem::path log =
-      std::filesystem::temp_directory_path() /
-      ("quarch_cmd_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + ".log");
-  const std::string cmd =
-      std::string(QUARCH_BINARY_DIR) + "/bin/quarch " + args + " > " + log.string() + " 2>&1";
+  const std::string stem = "quarch_cmd_" + std::to_string(::getpid()) + "_" + std::to_string(counter++);
+  const std::filesystem::path out = std::filesystem::temp_directory_path() / (stem + ".out");
+  const std::filesystem::path err = std::filesystem::temp_directory_path() / (stem + ".err");
+  const std::string cmd = std::string(QUARCH_BINARY_DIR) + "/bin/quarch " + args + " > " +
+                          out.string() + " 2> " + err.string();
   const int status = std::system(cmd.c_str());
   CommandResult r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream in(log);
-  std::stringstream s;
-  s << in.rdbuf();
-  r.output = s.str();
-  std::filesystem::remove(log);
+  auto slurp = [](const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  };
+  r.out = slurp(out);
+  r.err = slurp(err);
+  r.output = r.out + r.err;
+  std::filesystem::remove(out);
+  std::filesystem::remove(err);
   return r;
 }
 

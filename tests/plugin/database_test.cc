@@ -2,6 +2,7 @@
 // every bad input (message, exit code of `quarch database_info`, file left
 // byte-identical) and the safe write-back of intrinsics.
 #include "plugin/database.h"
+#include "tests/plugin/command_test_util.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -118,22 +119,10 @@ std::map<std::string, std::vector<std::string>> DumpTables(const std::string& pa
   return dump;
 }
 
-struct RunResult {
-  int exit_code = -1;
-  std::string out, err;
-};
+using RunResult = test::CommandResult;
 
-RunResult RunQuarch(const std::string& args, const TempDir& dir) {
-  const std::string out = dir.File("stdout.txt"), err = dir.File("stderr.txt");
-  const std::string cmd =
-      StrCat(QUARCH_BINARY_DIR, "/bin/quarch ", args, " > ", out, " 2> ", err);
-  const int status = std::system(cmd.c_str());
-  RunResult r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = ReadBytes(out);
-  r.err = ReadBytes(err);
-  return r;
-}
+// The command line; stdout and stderr apart (dir: unused, kept for the call sites).
+RunResult RunQuarch(const std::string& args, const TempDir&) { return test::RunQuarch(args); }
 
 SyntheticScene SmallScene(uint64_t seed = 3) {
   SyntheticSceneOptions options;

@@ -7,6 +7,7 @@
 // text round trip is exact (bit for bit) for every double, which the tests
 // check on random doubles across the whole exponent range, subnormals and -0.
 #include "plugin/model.h"
+#include "tests/plugin/command_test_util.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -659,17 +660,9 @@ TEST_F(ModelTest, ModelConverterImpl) {
 }
 
 int RunQuarch(const std::string& args, std::string* err) {
-  const std::string err_path = (fs::temp_directory_path() /
-                                StrCat("quarch_model_test_err_", ::getpid())).string();
-  const std::string cmd =
-      StrCat(QUARCH_BINARY_DIR, "/bin/quarch ", args, " > /dev/null 2> ", err_path);
-  const int status = std::system(cmd.c_str());
-  std::ifstream f(err_path);
-  std::ostringstream s;
-  s << f.rdbuf();
-  *err = s.str();
-  fs::remove(err_path);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  const test::CommandResult r = test::RunQuarch(args);
+  *err = r.err;
+  return r.exit_code;
 }
 
 TEST_F(ModelTest, ModelConverterCommand) {

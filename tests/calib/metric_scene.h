@@ -1,0 +1,33 @@
+// Test helper: the true metric reconstruction of a synthetic scene (poses,
+// points, the measured observations), as calib/metric_bundle_adjustment.h
+// takes it.
+#pragma once
+
+#include "calib/metric_bundle_adjustment.h"
+#include "tests/synthetic/synthetic_scene.h"
+
+namespace quarch {
+namespace test {
+
+inline MetricReconstruction TrueMetricReconstruction(const SyntheticScene& scene) {
+  MetricReconstruction r;
+  for (int i = 0; i < scene.num_views(); ++i) {
+    MetricView v;
+    v.image_id = i + 1;
+    v.R = scene.R[i];
+    v.t = scene.t[i];
+    r.views.push_back(v);
+  }
+  r.points = scene.points;
+  for (const auto& so : scene.observations) {
+    ProjectiveObservation o;
+    o.view = so.view;
+    o.point = so.point;
+    o.xy = so.xy;
+    r.observations.push_back(o);
+  }
+  return r;
+}
+
+}  // namespace test
+}  // namespace quarch
