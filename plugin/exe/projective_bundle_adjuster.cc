@@ -5,7 +5,6 @@
 
 #include "calib/util/check.h"
 #include "plugin/projective_json.h"
-#include "plugin/util/option_manager.h"
 
 namespace quarch {
 
@@ -49,6 +48,22 @@ ProjectiveBundleAdjustmentSummary RunProjectiveBundleAdjusterImpl(
   return summary;
 }
 
+void AddProjectiveBundleAdjustmentOptions(OptionManager* manager,
+                                          ProjectiveBundleAdjustmentOptions* ba) {
+  manager->AddDefaultOption("ProjectiveBundleAdjustment.loss_scale_px", &ba->loss_scale_px,
+                            "scale of the robust (Huber) loss, pixels");
+  manager->AddDefaultOption("ProjectiveBundleAdjustment.outlier_threshold_px",
+                            &ba->outlier_threshold_px,
+                            "observations above this reprojection error are removed, pixels "
+                            "(<= 0: no removal, one pass)");
+  manager->AddDefaultOption("ProjectiveBundleAdjustment.max_num_iterations",
+                            &ba->max_num_iterations, "Ceres iterations per pass");
+  manager->AddDefaultOption("ProjectiveBundleAdjustment.num_threads", &ba->num_threads,
+                            "threads (-1: all cores)");
+  manager->AddDefaultOption("ProjectiveBundleAdjustment.verbose", &ba->verbose,
+                            "print Ceres' progress");
+}
+
 int RunProjectiveBundleAdjuster(int argc, char** argv) {
   ProjectiveBundleAdjusterCommandOptions options;
   auto& ba = options.bundle_adjustment;
@@ -60,18 +75,7 @@ int RunProjectiveBundleAdjuster(int argc, char** argv) {
   manager.AddRequiredOption("input_path", &options.input_path,
                             "projective reconstruction JSON with points and observations");
   manager.AddRequiredOption("output_path", &options.output_path, "refined JSON to write");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.loss_scale_px", &ba.loss_scale_px,
-                           "scale of the robust (Huber) loss, pixels");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.outlier_threshold_px",
-                           &ba.outlier_threshold_px,
-                           "observations above this reprojection error are removed, pixels "
-                           "(<= 0: no removal, one pass)");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.max_num_iterations",
-                           &ba.max_num_iterations, "Ceres iterations per pass");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.num_threads", &ba.num_threads,
-                           "threads (-1: all cores)");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.verbose", &ba.verbose,
-                           "print Ceres' progress");
+  AddProjectiveBundleAdjustmentOptions(&manager, &ba);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   try {
     if (!options.Check()) throw InputError("invalid options (see quarch projective_bundle_adjuster -h)");

@@ -9,6 +9,7 @@
 #include <ostream>
 #include <string>
 
+#include "plugin/util/option_manager.h"
 #include "projective/bundle_adjustment.h"
 
 namespace quarch {
@@ -26,6 +27,12 @@ struct ProjectiveBundleAdjusterCommandOptions {
 // Ceres returns an unusable solution (then nothing is written).
 ProjectiveBundleAdjustmentSummary RunProjectiveBundleAdjusterImpl(
     const ProjectiveBundleAdjusterCommandOptions& options, std::ostream& out);
+
+// The --ProjectiveBundleAdjustment.* options (loss_scale_px,
+// outlier_threshold_px, max_num_iterations, num_threads, verbose) of every
+// command that runs a projective BA.
+void AddProjectiveBundleAdjustmentOptions(OptionManager* manager,
+                                          ProjectiveBundleAdjustmentOptions* options);
 
 int RunProjectiveBundleAdjuster(int argc, char** argv);
 

@@ -6,6 +6,7 @@
 #include "calib/util/check.h"
 #include "calib/util/timer.h"
 #include "plugin/database.h"
+#include "plugin/exe/projective_bundle_adjuster.h"
 #include "plugin/projective_input_from_database.h"
 #include "plugin/projective_json.h"
 #include "plugin/util/option_manager.h"
@@ -13,6 +14,8 @@
 namespace quarch {
 
 bool ProjectiveReconstructorCommandOptions::Check() const {
+  // initialization is checked by RunProjectiveReconstructorImpl (a message
+  // naming the option).
   return !database_path.empty() && !output_path.empty() && reconstructor.Check();
 }
 
@@ -97,10 +100,19 @@ ProjectiveReconstructorReport RunProjectiveReconstructorImpl(
       << db_report.num_pairs_with_F << " with F)" << (db_report.used_raw_matches ? ", raw matches" : "")
       << ", read in " << read_seconds << " s\n";
 
+  ProjectiveReconstructorOptions reconstructor = options.reconstructor;
+  if (options.initialization == "factorization") {
+    reconstructor.initialization = ProjectiveReconstructorOptions::Initialization::kFactorization;
+  } else if (options.initialization == "pair") {
+    reconstructor.initialization = ProjectiveReconstructorOptions::Initialization::kPair;
+  } else {
+    throw InputError(StrCat("--ProjectiveReconstruction.initialization: unknown \"",
+                            options.initialization, "\" (pair or factorization)"));
+  }
   ProjectiveReconstruction reconstruction;
   ProjectiveReconstructorReport report;
   const ProjectiveReconstructorStatus status =
-      ReconstructProjective(input, options.reconstructor, &reconstruction, &report);
+      ReconstructProjective(input, reconstructor, &reconstruction, &report);
   out << report.Summary() << "\n";
   if (status != ProjectiveReconstructorStatus::kSuccess) {
     throw InputError(StrCat("projective reconstruction failed (", ToString(status),
@@ -135,18 +147,14 @@ int RunProjectiveReconstructor(int argc, char** argv) {
                            "pairs with fewer verified matches are ignored");
   manager.AddDefaultOption("ProjectiveReconstruction.min_num_tracks", &ro.min_num_tracks,
                            "fewer tracks than this is a failure");
+  manager.AddDefaultOption("ProjectiveReconstruction.initialization", &options.initialization,
+                           "pair (the pair with most parallax, default) or factorization (a "
+                           "complete block of views by Sturm-Triggs)");
   manager.AddDefaultOption("ProjectiveReconstruction.max_factorization_views",
                            &ro.max_factorization_views,
-                           "views in the initial complete block factorized");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.loss_scale_px", &ba.loss_scale_px,
-                           "scale of the robust (Huber) loss, pixels");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.outlier_threshold_px",
-                           &ba.outlier_threshold_px,
-                           "observations above this reprojection error are removed, pixels");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.max_num_iterations",
-                           &ba.max_num_iterations, "Ceres iterations per pass");
-  manager.AddDefaultOption("ProjectiveBundleAdjustment.num_threads", &ba.num_threads,
-                           "threads (-1: all cores)");
+                           "views in the initial complete block factorized (initialization "
+                           "factorization)");
+  AddProjectiveBundleAdjustmentOptions(&manager, &ba);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   try {
     if (!options.Check()) throw InputError("invalid options (see quarch projective_reconstructor -h)");

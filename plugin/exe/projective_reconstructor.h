@@ -14,6 +14,8 @@ struct ProjectiveReconstructorCommandOptions {
   std::string database_path;  // required
   std::string output_path;    // required: the JSON file
   int64_t camera_id = -1;     // -1: the database's only camera
+  // "pair" (default) or "factorization": reconstructor.initialization.
+  std::string initialization = "pair";
   ProjectiveReconstructorOptions reconstructor;
 
   bool Check() const;

@@ -206,5 +206,30 @@ TEST_F(ProjectiveReconstructorCommandTest, BundleAdjusterRefinesAPerturbedRecons
   EXPECT_FALSE(fs::exists(dir_ / "o.json"));
 }
 
+TEST_F(ProjectiveReconstructorCommandTest, BothInitializations) {
+  const SyntheticScene scene = MakeScene(8, 0.0, 24);
+  const fs::path db = dir_ / "database.db";
+  WriteSyntheticDatabase(scene, db.string());
+  for (const std::string init : {"pair", "factorization"}) {
+    const fs::path out = dir_ / (init + ".json");
+    const CommandResult r = RunQuarch("projective_reconstructor --database_path " + db.string() +
+                                      " --output_path " + out.string() +
+                                      " --ProjectiveReconstruction.initialization " + init);
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    EXPECT_NE(r.out.find(init == "pair" ? "initial pair:" : "factorization:"), std::string::npos)
+        << r.out;
+    nlohmann::json report;
+    const ProjectiveReconstruction rec = ReadProjectiveReconstructionJson(out.string(), &report);
+    EXPECT_EQ(rec.num_views(), 8) << init;
+    EXPECT_LT(report["bundle_adjustment"]["final_rms_px"].get<double>(), 1e-5) << init;
+  }
+  const CommandResult r = RunQuarch("projective_reconstructor --database_path " + db.string() +
+                                    " --output_path " + (dir_ / "x.json").string() +
+                                    " --ProjectiveReconstruction.initialization sideways");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(ErrorLine(r.output).find("initialization"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir_ / "x.json"));
+}
+
 }  // namespace
 }  // namespace quarch
