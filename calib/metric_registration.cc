@@ -15,6 +15,7 @@ namespace {
 
 bool Consistent(const Eigen::Matrix3d& K, const Eigen::Matrix3d& Ki,
                 const MetricRegistrationOptions& o) {
+  if (!(std::abs(Ki(2, 2)) > 0) || !Ki.allFinite()) return false;  // no upgraded camera
   const Eigen::Matrix3d k = Ki / Ki(2, 2);
   const double fx = K(0, 0), fy = K(1, 1);
   return std::abs(k(0, 0) / fx - 1) <= o.max_focal_deviation &&
@@ -198,6 +199,27 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
       if (!known[j]) triangulate(j);
     }
   }
+  // The resected views' observations that disagree with their pose (never
+  // verified: e.g. the keypoints of an image the projective front end left
+  // out) would only slow the bundle adjustment's robust pass down.
+  {
+    std::vector<char> resected(n, 0);
+    for (int v : summary.resected_views) resected[v] = 1;
+    std::vector<ProjectiveObservation> kept;
+    kept.reserve(r->observations.size());
+    for (const auto& o : r->observations) {
+      if (resected[o.view] && known[o.point]) {
+        double depth = 0;
+        const double e = Error(K, r->views[o.view], r->points[o.point], o.xy, &depth);
+        if (!(depth > 0) || !(e <= options.max_reprojection_error_px)) {
+          ++summary.num_observations_removed;
+          continue;
+        }
+      }
+      kept.push_back(o);
+    }
+    r->observations = std::move(kept);
+  }
   for (int i = 0; i < n; ++i) {
     if (!registered[i] && std::find(summary.failed_views.begin(), summary.failed_views.end(), i) ==
                               summary.failed_views.end()) {
@@ -208,7 +230,9 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
   summary.message = StrCat(summary.num_seed_views, " of ", n, " views agree with K; ",
                            summary.resected_views.size(), " re-registered by PnP, ",
                            summary.failed_views.size(), " kept as decomposed; ",
-                           summary.num_points_triangulated, " points triangulated");
+                           summary.num_points_triangulated, " points triangulated, ",
+                           summary.num_observations_removed,
+                           " observations of the re-registered views removed (off their pose)");
   return summary;
 }
 

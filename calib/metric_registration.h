@@ -20,6 +20,7 @@
 //     resected by OpenCV's solvePnPRansac with K (a minimal solver in RANSAC,
 //     then Levenberg-Marquardt on the inliers), and the points it makes
 //     triangulable are triangulated.
+//  4. the re-registered views' observations off their new pose are removed.
 // Views that cannot be resected keep their decomposed pose (the bundle
 // adjustment's outlier removal then decides), and are reported.
 #pragma once
@@ -54,12 +55,17 @@ struct MetricRegistrationSummary {
   std::vector<int> resected_views;  // re-registered by PnP
   std::vector<int> failed_views;    // inconsistent and not resectable: pose kept
   int num_points_triangulated = 0;
+  // Observations of re-registered views farther than max_reprojection_error_px
+  // from their point (or behind), removed.
+  int num_observations_removed = 0;
   std::string seed_bundle_adjustment;  // its summary, when run
   std::string message;
 };
 
 // K: the shared intrinsics (skew allowed); view_K[i]: K_i of the
-// decomposition of view i; width, height: the image size. When some views
+// decomposition of view i (a zero matrix: a view without an upgraded camera,
+// e.g. one the projective front end could not register, to be resected);
+// width, height: the image size. When some views
 // disagree: the seeds are bundle adjusted (seed_bundle_adjustment, from K),
 // then the others resected with the adjusted camera, whose K (no skew) is
 // *K_out; otherwise *K_out = K and nothing changes.

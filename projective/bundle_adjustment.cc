@@ -165,10 +165,15 @@ int FilterObservations(double max_error_px, int min_observations, ProjectiveReco
 
 bool ProjectiveBundleAdjust(const ProjectiveBundleAdjustmentOptions& options,
                             ProjectiveReconstruction* r,
-                            ProjectiveBundleAdjustmentSummary* summary) {
+                            ProjectiveBundleAdjustmentSummary* summary,
+                            std::vector<int>* new_point_index) {
   THROW_CHECK(options.Check());
   THROW_CHECK(r && summary);
   *summary = ProjectiveBundleAdjustmentSummary();
+  if (new_point_index) {
+    new_point_index->resize(r->num_points());
+    for (int j = 0; j < r->num_points(); ++j) (*new_point_index)[j] = j;
+  }
   Timer timer;
   NormalizeScales(r);
   summary->initial_rms_px = ReprojectionRMS(*r);
@@ -184,8 +189,8 @@ bool ProjectiveBundleAdjust(const ProjectiveBundleAdjustmentOptions& options,
   summary->num_iterations = it1;
   summary->message = StrCat("pass 1: ", m1);
   if (ok && options.outlier_threshold_px > 0) {
-    summary->num_observations_removed =
-        FilterObservations(options.outlier_threshold_px, 2, r, &summary->num_points_removed);
+    summary->num_observations_removed = FilterObservations(
+        options.outlier_threshold_px, 2, r, &summary->num_points_removed, new_point_index);
     int it2 = 0;
     std::string m2;
     ok = RunProjectiveBundleAdjustmentPass(options, options.final_pass_trivial_loss, r, &it2, &m2);

@@ -66,9 +66,12 @@ bool RunProjectiveBundleAdjustmentPass(const ProjectiveBundleAdjustmentOptions& 
 
 // The full stage: robust pass, removal, final pass. Cameras and points are
 // rescaled to unit norm first.
+// *new_point_index (if given): input point index -> output one, or -1 if
+// removed.
 bool ProjectiveBundleAdjust(const ProjectiveBundleAdjustmentOptions& options,
                             ProjectiveReconstruction* reconstruction,
-                            ProjectiveBundleAdjustmentSummary* summary);
+                            ProjectiveBundleAdjustmentSummary* summary,
+                            std::vector<int>* new_point_index = nullptr);
 
 // Removes the observations with reprojection error above max_error_px or
 // non-positive depth, then the points with fewer than min_observations

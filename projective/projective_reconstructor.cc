@@ -617,11 +617,26 @@ ProjectiveReconstructorStatus ReconstructProjective(const ProjectiveInput& input
   // 6. Final bundle adjustment.
   timer.Restart();
   const double ba_rms_before = ReprojectionRMS(s.rec);
-  const bool ba_ok = ProjectiveBundleAdjust(options.bundle_adjustment, &s.rec, &report.bundle_adjustment);
+  std::vector<int> final_index;
+  const bool ba_ok = ProjectiveBundleAdjust(options.bundle_adjustment, &s.rec,
+                                            &report.bundle_adjustment, &final_index);
+  s.Reindex(final_index);
   report.stages.push_back(MakeStage("bundle_adjustment", timer.ElapsedSeconds(), ba_rms_before, s.rec));
 
   for (int i = 0; i < num_images; ++i) {
-    if (in_component[i] && s.image_view[i] < 0) report.unregistered_images.push_back(i);
+    if (!in_component[i] || s.image_view[i] >= 0) continue;
+    report.unregistered_images.push_back(i);
+    for (const auto& [t, k] : s.image_tracks[i]) {
+      const int point = s.track_point[t];
+      if (point < 0) continue;
+      const TrackElement& e = s.tracks[t].elements[k];
+      UnregisteredObservation u;
+      u.image = i;
+      u.point = point;
+      u.xy = s.Keypoint(e.image, e.keypoint);
+      u.point2D_idx = e.keypoint;
+      report.unregistered_observations.push_back(u);
+    }
   }
   report.num_views_registered = s.rec.num_views();
   report.num_tracks_kept = s.rec.num_points();

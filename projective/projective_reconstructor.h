@@ -113,6 +113,16 @@ struct ProjectiveReconstructorStage {
   double peak_rss_mb = 0;
 };
 
+// A keypoint of an image the front end could not register that belongs to
+// a track with a point of the reconstruction: what a calibrated resection
+// needs to register it later (plugin's self_calibrator does, once K is known).
+struct UnregisteredObservation {
+  int image = -1;  // index into ProjectiveInput::images
+  int point = -1;  // index into ProjectiveReconstruction::points
+  Eigen::Vector2d xy = Eigen::Vector2d::Zero();
+  int64_t point2D_idx = -1;
+};
+
 struct ProjectiveReconstructorReport {
   ProjectiveReconstructorStatus status = ProjectiveReconstructorStatus::kInvalidInput;
   std::string message;
@@ -124,6 +134,8 @@ struct ProjectiveReconstructorReport {
   // Indices into ProjectiveInput::images.
   std::vector<int> left_out_images;     // not in the largest component of the view graph
   std::vector<int> unregistered_images;  // in it, but not registered
+  // Their keypoints on the reconstruction's points (sorted by image).
+  std::vector<UnregisteredObservation> unregistered_observations;
   TrackBuilderReport tracks;
   // Initial views: the factorization's block or the initial pair.
   std::vector<int> factorization_images;

@@ -292,12 +292,62 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   {
     std::vector<Eigen::Matrix3d> view_K;
     for (const auto& d : calibration.metric_decompositions) view_K.push_back(d.K);
+    // The images the projective front end could not register (a projective
+    // resection from nearly coplanar points fails where a calibrated one does
+    // not) join as views to resect, with their keypoints on the points.
+    const int num_projective_views = metric.num_views();
+    {
+      std::map<int, int> new_view;
+      for (const auto& u : projective_report.unregistered_observations) {
+        auto it = new_view.find(u.image);
+        if (it == new_view.end()) {
+          MetricView v;
+          v.image_id = input.images[u.image].image_id;
+          v.name = input.images[u.image].name;
+          it = new_view.emplace(u.image, metric.num_views()).first;
+          metric.views.push_back(v);
+          view_K.push_back(Eigen::Matrix3d::Zero());
+        }
+        ProjectiveObservation o;
+        o.view = it->second;
+        o.point = u.point;
+        o.xy = u.xy;
+        o.point2D_idx = u.point2D_idx;
+        metric.observations.push_back(o);
+      }
+    }
     MetricRegistrationOptions reg_options = options.metric_registration;
     reg_options.seed_bundle_adjustment.num_threads = options.metric_ba.num_threads;
     const MetricRegistrationSummary reg = RegisterInconsistentViews(
         calibration.K, view_K, reg_options, input.width, input.height, &metric, &K_ba_start);
     if (!reg.seed_bundle_adjustment.empty()) log << "seed views: " << reg.seed_bundle_adjustment << "\n";
     log << "registration: " << reg.message << "\n";
+    // New views that could not be resected have no pose: drop them.
+    std::vector<int> dropped;
+    for (int v : reg.failed_views) {
+      if (v >= num_projective_views) dropped.push_back(v);
+    }
+    nlohmann::json dropped_names = nlohmann::json::array();
+    for (int v : dropped) dropped_names.push_back(metric.views[v].name);
+    if (!dropped.empty()) {
+      std::vector<int> new_index(metric.num_views(), -1);
+      std::vector<MetricView> views;
+      for (int v = 0; v < metric.num_views(); ++v) {
+        if (std::find(dropped.begin(), dropped.end(), v) != dropped.end()) continue;
+        new_index[v] = static_cast<int>(views.size());
+        views.push_back(metric.views[v]);
+      }
+      std::vector<ProjectiveObservation> observations;
+      for (auto o : metric.observations) {
+        if (new_index[o.view] < 0) continue;
+        o.view = new_index[o.view];
+        observations.push_back(o);
+      }
+      metric.views = std::move(views);
+      metric.observations = std::move(observations);
+      log << "registration: " << dropped.size()
+          << " image(s) the projective front end left out could not be resected either\n";
+    }
     auto names = [&](const std::vector<int>& views) {
       nlohmann::json j = nlohmann::json::array();
       for (int v : views) j.push_back(metric.views[v].name);
@@ -307,6 +357,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                      {"resected_views", names(reg.resected_views)},
                                      {"kept_as_decomposed", names(reg.failed_views)},
                                      {"num_points_triangulated", reg.num_points_triangulated},
+                                     {"num_projective_views", num_projective_views},
+                                     {"not_registered", dropped_names},
                                      {"message", reg.message}};
   }
   MetricBundleAdjustmentSummary ba_summary;
