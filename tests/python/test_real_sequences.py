@@ -1,0 +1,71 @@
+"""self_calibrator on the two real sequences of ../shared/data, at reduced size.
+
+strecha entry-P10 (10 views, sideways motion) and castle-P19 (19 views around
+a courtyard of walls: the plane-dominated case whose projective reconstruction
+drifts, which needs the self_calibrator's retry on the first views and the PnP
+re-registration) are matched by COLMAP 3.8 at SiftExtraction.max_image_size 768
+(CPU; about a minute each on 2 cores) and calibrated by `quarch
+self_calibrator`. Asserted: every image registered, the principal point
+within 1 % of the width and the focal lengths within a per-sequence tolerance
+with margin over what was measured here (768 px, this test's COLMAP run):
+entry-P10 within 1 % (measured 0.5 %); castle-P19 within 2.5 % (measured: fx
+0.2 %, fy 1.5-1.7 % high: 1403-1406 vs 1382.1 over two COLMAP runs, the metric BA converged;
+colmap mapper on the same database, one focal, 0.4 % but its principal point
+stays at the centre, 16 px off). At full resolution (scripts/eval_real.py)
+castle-P19 reaches df 2.4 px, duv 2.7 px.
+Environment: QUARCH_BUILD_DIR (default <repo>/build), QUARCH_SHARED_DIR
+(default <repo>/../shared).
+"""
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BUILD = Path(os.environ.get("QUARCH_BUILD_DIR", ROOT / "build"))
+QUARCH = BUILD / "bin" / "quarch"
+SHARED = Path(os.environ.get("QUARCH_SHARED_DIR", ROOT.parent / "shared"))
+COLMAP = shutil.which("colmap")
+ENV = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+# sequence -> focal tolerance (relative)
+SEQUENCES = {"strecha-entry-P10": 0.01, "strecha-castle-P19": 0.025}
+
+
+def run(cmd, timeout):
+    r = subprocess.run([str(c) for c in cmd], env=ENV, capture_output=True, text=True,
+                       timeout=timeout)
+    assert r.returncode == 0, f"{cmd[0]} {cmd[1]} failed:\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+    return r
+
+
+@pytest.mark.skipif(COLMAP is None, reason="needs colmap 3.8")
+@pytest.mark.parametrize("sequence", sorted(SEQUENCES))
+def test_self_calibrator_on_real_sequence(sequence, tmp_path):
+    folder = SHARED / "data" / sequence
+    if not (folder / "images").is_dir():
+        pytest.skip(f"{folder} not present")
+    images = sorted(p.name for p in (folder / "images").iterdir() if p.suffix == ".jpg")
+    K_true = np.loadtxt(folder / "K.txt")
+    db = tmp_path / "database.db"
+    run([COLMAP, "feature_extractor", "--database_path", db, "--image_path", folder / "images",
+         "--ImageReader.single_camera", "1", "--SiftExtraction.use_gpu", "0",
+         "--SiftExtraction.num_threads", "2", "--SiftExtraction.max_image_size", "768"], 600)
+    run([COLMAP, "exhaustive_matcher", "--database_path", db, "--SiftMatching.use_gpu", "0",
+         "--SiftMatching.num_threads", "2"], 600)
+    out = tmp_path / "sparse"
+    r = run([QUARCH, "self_calibrator", "--database_path", db, "--output_path", out], 600)
+    report = json.loads((out / "report.json").read_text())
+    assert report["model"]["num_images"] == len(images), r.stderr[-3000:]
+    K = report["K_final"]
+    fx, fy, cx, cy = K["fx"], K["fy"], K["cx"], K["cy"]
+    width = report["image_size"]["width"]
+    tol = SEQUENCES[sequence]
+    assert abs(fx - K_true[0, 0]) < tol * K_true[0, 0], (fx, K_true[0, 0])
+    assert abs(fy - K_true[1, 1]) < tol * K_true[1, 1], (fy, K_true[1, 1])
+    assert abs(cx - K_true[0, 2]) < 0.01 * width, (cx, K_true[0, 2])
+    assert abs(cy - K_true[1, 2]) < 0.01 * width, (cy, K_true[1, 2])
