@@ -66,38 +66,109 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-struct BlockState {
+// Blocks up to kMaxSmallBlock rows keep their state in matrices of bounded
+// size (storage inline, no heap allocation, Eigen's small-matrix kernels);
+// the interior-point method is instantiated for those and for MatrixXd (a
+// problem with a larger block).
+constexpr int kMaxSmallBlock = 12;
+using SmallMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxSmallBlock, kMaxSmallBlock>;
+using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxSmallBlock, 1>;
+
+template <typename BMat, typename BVec>
+struct BlockStateT {
   int n = 0;
-  MatrixXd r, Q;  // s = r diag(lam) r', z = Q' diag(lam) Q, Q = r^{-1}
-  VectorXd lam;
-  MatrixXd s, z;
-  std::vector<MatrixXd> At;  // Q coef_j Q'
-  MatrixXd ht;               // Q h Q'
-  MatrixXd rz, rzt;          // residual s - A x - h tau, and Q rz Q'
-  MatrixXd dsa, dza, ds, dz, u, z1, z2, tmp, dcomp;
+  BMat r, Q;  // s = r diag(lam) r', z = Q' diag(lam) Q, Q = r^{-1}
+  BVec lam;
+  BMat s, z;
+  std::vector<BMat> At;  // Q coef_j Q'
+  BMat ht;               // Q h Q'
+  BMat rz, rzt;          // residual s - A x - h tau, and Q rz Q'
+  BMat dsa, dza, ds, dz, u, z1, z2, tmp, dcomp;
+  BMat h;                   // the block's data (copied from ConeBlock)
+  std::vector<BMat> coef;
 };
 
-// max alpha with diag(lam) + alpha D >= 0 (inf if unlimited).
-double MaxStep(const VectorXd& lam, const MatrixXd& D) {
-  const int n = static_cast<int>(lam.size());
-  if (n == 1) return D(0, 0) < 0 ? -lam(0) / D(0, 0) : kInf;
-  MatrixXd E(n, n);
-  for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < n; ++j) E(i, j) = D(i, j) / std::sqrt(lam(i) * lam(j));
+// The per-block kernels below (smallest eigenvalue, NT scaling) run on
+// fixed-size Eigen matrices for the block sizes of the papers' problems (no
+// heap allocation, unrolled loops); they dominated the iteration cost with
+// dynamic sizes (e.g. the DAQ margin problem: 16 blocks of 3x3 to 6x6).
+template <typename Mat>
+double SmallestEigenvalue(const Mat& E) {
+  Eigen::SelfAdjointEigenSolver<Mat> es(E, Eigen::EigenvaluesOnly);
+  return es.eigenvalues()(0);
+}
+
+template <int N, typename Mat>
+double SmallestEigenvalueFixed(const Mat& E) {
+  const Eigen::Matrix<double, N, N> F = E;
+  return SmallestEigenvalue(F);
+}
+
+template <typename Mat>
+double SmallestEigenvalueAnySize(const Mat& E) {
+  switch (E.rows()) {
+    case 3: return SmallestEigenvalueFixed<3>(E);
+    case 4: return SmallestEigenvalueFixed<4>(E);
+    case 5: return SmallestEigenvalueFixed<5>(E);
+    case 6: return SmallestEigenvalueFixed<6>(E);
+    case 7: return SmallestEigenvalueFixed<7>(E);
+    case 8: return SmallestEigenvalueFixed<8>(E);
+    default: return SmallestEigenvalue(E);
   }
+}
+
+// Whether I + alpha E > 0 (E symmetric n x n), by an unpivoted Cholesky.
+template <typename Mat>
+bool ShiftedIsPositiveDefinite(const Mat& E, double alpha) {
+  const int n = static_cast<int>(E.rows());
+  constexpr int kMax = 16;
+  if (n > kMax) {
+    MatrixXd T = alpha * E;
+    T.diagonal().array() += 1.0;
+    Eigen::LLT<MatrixXd> llt(T);
+    return llt.info() == Eigen::Success;
+  }
+  double L[kMax * kMax];
+  for (int j = 0; j < n; ++j) {
+    double d = 1.0 + alpha * E(j, j);
+    for (int k = 0; k < j; ++k) d -= L[j * kMax + k] * L[j * kMax + k];
+    if (!(d > 0.0)) return false;
+    d = std::sqrt(d);
+    L[j * kMax + j] = d;
+    for (int i = j + 1; i < n; ++i) {
+      double v = alpha * E(i, j);
+      for (int k = 0; k < j; ++k) v -= L[i * kMax + k] * L[j * kMax + k];
+      L[i * kMax + j] = v / d;
+    }
+  }
+  return true;
+}
+
+// min(bound, max alpha with diag(lam) + alpha D >= 0) (inf if unlimited).
+// A block that does not limit the step below `bound` is recognised by one
+// Cholesky factorisation of I + bound E (E = L^-1/2 D L^-1/2), so the
+// eigenvalue problem is solved only for the blocks that bind: most blocks of
+// a problem with many LMIs (e.g. the DAQ margin problem) never do.
+template <typename BMat, typename BVec>
+double MaxStep(const BVec& lam, const BMat& D, double bound) {
+  const int n = static_cast<int>(lam.size());
+  if (n == 1) return D(0, 0) < 0 ? std::min(bound, -lam(0) / D(0, 0)) : bound;
   double emin;
   if (n == 2) {
-    const double a = E(0, 0), b = E(0, 1), c = E(1, 1);
+    const double a = D(0, 0) / lam(0), b = D(0, 1) / std::sqrt(lam(0) * lam(1)), c = D(1, 1) / lam(1);
     emin = 0.5 * (a + c) - std::sqrt(0.25 * (a - c) * (a - c) + b * b);
   } else {
-    Eigen::SelfAdjointEigenSolver<MatrixXd> es(E, Eigen::EigenvaluesOnly);
-    emin = es.eigenvalues()(0);
+    const BVec isq = lam.cwiseSqrt().cwiseInverse();
+    const BMat E = isq.asDiagonal() * D * isq.asDiagonal();
+    if (std::isfinite(bound) && ShiftedIsPositiveDefinite(E, bound)) return bound;
+    emin = SmallestEigenvalueAnySize(E);
   }
-  return emin < 0 ? -1.0 / emin : kInf;
+  return emin < 0 ? std::min(bound, -1.0 / emin) : bound;
 }
 
 // Solves lam o U = D (Jordan product (LU + UL)/2 with L = diag(lam)).
-void JordanDivide(const VectorXd& lam, const MatrixXd& D, MatrixXd* U) {
+template <typename BMat, typename BVec>
+void JordanDivide(const BVec& lam, const BMat& D, BMat* U) {
   const int n = static_cast<int>(lam.size());
   U->resize(n, n);
   for (int i = 0; i < n; ++i) {
@@ -106,29 +177,47 @@ void JordanDivide(const VectorXd& lam, const MatrixXd& D, MatrixXd* U) {
 }
 
 // NT scaling of (s~, z~): s~ = r~ L r~', z~ = Q~' L Q~. Returns false on failure.
-bool NtScaling(const MatrixXd& st, const MatrixXd& zt, MatrixXd* rt, MatrixXd* Qt,
-               VectorXd* lam) {
-  Eigen::LLT<MatrixXd> ls(st), lz(zt);
+template <typename Mat, typename BMat, typename BVec>
+bool NtScalingT(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
+                BVec* lam) {
+  const Mat S = st, Z = zt;
+  Eigen::LLT<Mat> ls(S), lz(Z);
   if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
-  const MatrixXd Ls = ls.matrixL();
-  const MatrixXd Lz = lz.matrixL();
-  Eigen::JacobiSVD<MatrixXd> svd(Lz.transpose() * Ls, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Mat Ls = ls.matrixL();
+  const Mat Lz = lz.matrixL();
+  const Mat P = Lz.transpose() * Ls;
+  Eigen::JacobiSVD<Mat> svd(P, Eigen::ComputeFullU | Eigen::ComputeFullV);
   *lam = svd.singularValues();
   if (!(lam->minCoeff() > 0) || !lam->allFinite()) return false;
-  const VectorXd isq = lam->cwiseSqrt().cwiseInverse();
+  const BVec isq = lam->cwiseSqrt().cwiseInverse();
   *rt = Ls * svd.matrixV() * isq.asDiagonal();
   *Qt = isq.asDiagonal() * svd.matrixU().transpose() * Lz.transpose();
   return true;
 }
 
+template <typename BMat, typename BVec>
+bool NtScaling(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
+               BVec* lam) {
+  switch (st.rows()) {
+    case 2: return NtScalingT<Eigen::Matrix<double, 2, 2>>(st, zt, rt, Qt, lam);
+    case 3: return NtScalingT<Eigen::Matrix<double, 3, 3>>(st, zt, rt, Qt, lam);
+    case 4: return NtScalingT<Eigen::Matrix<double, 4, 4>>(st, zt, rt, Qt, lam);
+    case 5: return NtScalingT<Eigen::Matrix<double, 5, 5>>(st, zt, rt, Qt, lam);
+    case 6: return NtScalingT<Eigen::Matrix<double, 6, 6>>(st, zt, rt, Qt, lam);
+    case 7: return NtScalingT<Eigen::Matrix<double, 7, 7>>(st, zt, rt, Qt, lam);
+    case 8: return NtScalingT<Eigen::Matrix<double, 8, 8>>(st, zt, rt, Qt, lam);
+    default: return NtScalingT<BMat>(st, zt, rt, Qt, lam);
+  }
+}
+
+template <typename BMat, typename BVec>
 class Ipm {
  public:
+  using BlockState = BlockStateT<BMat, BVec>;
   Ipm(const ConeProblem& P, const SdpOptions& o) : P_(P), o_(o) {}
   ConeSolution Run();
 
  private:
-  // A'Z (unscaled) for block matrices Z and LP vector z.
-  VectorXd ApplyAt(const std::vector<MatrixXd>& Z, const VectorXd& zl) const;
   void ComputeResiduals();
   bool FactorSchur();
   VectorXd SolveSchur(const VectorXd& b) const;
@@ -136,7 +225,8 @@ class Ipm {
   // (stored in BlockState::dcomp / dcomp_lp_) and eta; fills ds, dz (scaled),
   // dx_, dtau_, dkappa_.
   void SolveNewton(double eta, double dkappa_rhs);
-  double StepLength() const;
+  // min(bound, the largest step that keeps the iterate in the cone).
+  double StepLength(double bound) const;
 
   const ConeProblem& P_;
   const SdpOptions& o_;
@@ -152,62 +242,65 @@ class Ipm {
   VectorXd dsl_, dzl_, dsla_, dzla_, dcomp_lp_;
   VectorXd rx_;
   double rt_ = 0.0;
+  MatrixXd S_;  // A~ stacked (see FactorSchur)
+  Eigen::HouseholderQR<MatrixXd> qr_;
   MatrixXd M_;
   MatrixXd R_;  // R'R = M (+ tiny regularisation)
   VectorXd x2_;
   double t2_ = 0.0;  // c'x2 + h~'z2
-  std::vector<MatrixXd> z2_;
+  std::vector<BMat> z2_;
   VectorXd z2l_;
   VectorXd dx_;
   double dtau_ = 0.0, dkappa_ = 0.0;
 };
 
-VectorXd Ipm::ApplyAt(const std::vector<MatrixXd>& Z, const VectorXd& zl) const {
-  VectorXd g = VectorXd::Zero(m_);
-  for (size_t k = 0; k < P_.blocks.size(); ++k) {
-    const ConeBlock& b = P_.blocks[k];
-    for (size_t j = 0; j < b.vars.size(); ++j) g(b.vars[j]) += b.coef[j].cwiseProduct(Z[k]).sum();
-  }
-  if (P_.num_lp() > 0) g += P_.A_lp.transpose() * zl;
-  return g;
-}
-
-void Ipm::ComputeResiduals() {
-  std::vector<MatrixXd> Z(B_.size());
-  for (size_t k = 0; k < B_.size(); ++k) Z[k] = B_[k].z;
-  rx_ = ApplyAt(Z, zl_) - tau_ * P_.c;
+template <typename BMat, typename BVec>
+void Ipm<BMat, BVec>::ComputeResiduals() {
+  rx_ = -tau_ * P_.c;
   double hz = 0.0;
   for (size_t k = 0; k < B_.size(); ++k) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
-    st.rz = st.s - tau_ * b.h;
-    for (size_t j = 0; j < b.vars.size(); ++j) st.rz -= x_(b.vars[j]) * b.coef[j];
-    hz += b.h.cwiseProduct(st.z).sum();
+    st.rz = st.s - tau_ * st.h;
+    for (size_t j = 0; j < b.vars.size(); ++j) {
+      rx_(b.vars[j]) += st.coef[j].cwiseProduct(st.z).sum();
+      st.rz -= x_(b.vars[j]) * st.coef[j];
+    }
+    hz += st.h.cwiseProduct(st.z).sum();
   }
   if (P_.num_lp() > 0) {
+    rx_.noalias() += P_.A_lp.transpose() * zl_;
     rzl_ = sl_ - tau_ * P_.h_lp - P_.A_lp * x_;
     hz += P_.h_lp.dot(zl_);
   }
   rt_ = kappa_ + P_.c.dot(x_) + hz;
 }
 
-bool Ipm::FactorSchur() {
-  M_.setZero(m_, m_);
+template <typename BMat, typename BVec>
+bool Ipm<BMat, BVec>::FactorSchur() {
+  // The scaled constraint matrix A~, one row per upper-triangular entry of
+  // each block (off-diagonal entries weighted by sqrt 2, so that row inner
+  // products give traces: M = A~'A~), then the LP rows, then m rows for a
+  // tiny Tikhonov term.
+  int rows = P_.num_lp() + m_;
+  for (const BlockState& st : B_) rows += st.n * (st.n + 1) / 2;
+  S_.setZero(rows, m_);
+  int row = 0;
+  const double sqrt2 = std::sqrt(2.0);
   for (size_t k = 0; k < B_.size(); ++k) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
     const int nv = static_cast<int>(b.vars.size());
     for (int j = 0; j < nv; ++j) {
-      st.tmp.noalias() = st.Q * b.coef[j];
+      st.tmp.noalias() = st.Q * st.coef[j];
       st.At[j].noalias() = st.tmp * st.Q.transpose();
     }
-    st.tmp.noalias() = st.Q * b.h;
+    st.tmp.noalias() = st.Q * st.h;
     st.ht.noalias() = st.tmp * st.Q.transpose();
-    for (int a = 0; a < nv; ++a) {
-      for (int c = a; c < nv; ++c) {
-        const double v = st.At[a].cwiseProduct(st.At[c]).sum();
-        M_(b.vars[a], b.vars[c]) += v;
-        if (c != a) M_(b.vars[c], b.vars[a]) += v;
+    for (int r = 0; r < st.n; ++r) {
+      for (int c = r; c < st.n; ++c, ++row) {
+        const double w = r == c ? 1.0 : sqrt2;
+        for (int j = 0; j < nv; ++j) S_(row, b.vars[j]) = w * st.At[j](r, c);
       }
     }
   }
@@ -215,45 +308,29 @@ bool Ipm::FactorSchur() {
     const VectorXd q = rl_.cwiseInverse();
     Atl_ = q.asDiagonal() * P_.A_lp;
     htl_ = q.cwiseProduct(P_.h_lp);
-    M_.noalias() += Atl_.transpose() * Atl_;
+    S_.middleRows(row, P_.num_lp()) = Atl_;
+    row += P_.num_lp();
   }
   if (m_ == 0) return true;
+  M_.noalias() = S_.topRows(row).transpose() * S_.topRows(row);
   // M = A~'A~ is not factored directly: a QR factorisation of the stacked
   // scaled constraint matrix A~ (symmetric entries weighted so that the row
   // inner products give traces) yields R with R'R = M and cond(R) =
   // sqrt(cond(M)), which keeps the dual residual from stagnating on badly
   // conditioned problems (e.g. the LM step (22)). A tiny Tikhonov row block
   // keeps R invertible.
-  int rows = P_.num_lp() + m_;
-  for (const BlockState& st : B_) rows += st.n * (st.n + 1) / 2;
-  MatrixXd S = MatrixXd::Zero(rows, m_);
-  int row = 0;
-  const double sqrt2 = std::sqrt(2.0);
-  for (size_t k = 0; k < B_.size(); ++k) {
-    const ConeBlock& b = P_.blocks[k];
-    const BlockState& st = B_[k];
-    for (int r = 0; r < st.n; ++r) {
-      for (int c = r; c < st.n; ++c, ++row) {
-        const double w = r == c ? 1.0 : sqrt2;
-        for (size_t j = 0; j < b.vars.size(); ++j) S(row, b.vars[j]) = w * st.At[j](r, c);
-      }
-    }
-  }
-  if (P_.num_lp() > 0) {
-    S.middleRows(row, P_.num_lp()) = Atl_;
-    row += P_.num_lp();
-  }
   const double reg = 1e-14 * std::max(1.0, M_.diagonal().cwiseAbs().maxCoeff());
-  S.bottomRows(m_) = std::sqrt(reg) * MatrixXd::Identity(m_, m_);
-  Eigen::HouseholderQR<MatrixXd> qr(S);
-  R_ = qr.matrixQR().topRows(m_).triangularView<Eigen::Upper>();
+  S_.bottomRows(m_) = std::sqrt(reg) * MatrixXd::Identity(m_, m_);
+  qr_.compute(S_);
+  R_ = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>();
   for (int i = 0; i < m_; ++i) {
     if (!(std::abs(R_(i, i)) > 0) || !std::isfinite(R_(i, i))) return false;
   }
   return true;
 }
 
-VectorXd Ipm::SolveSchur(const VectorXd& b) const {
+template <typename BMat, typename BVec>
+VectorXd Ipm<BMat, BVec>::SolveSchur(const VectorXd& b) const {
   if (m_ == 0) return VectorXd();
   auto solve = [&](const VectorXd& v) {
     VectorXd y = R_.transpose().triangularView<Eigen::Lower>().solve(v);
@@ -265,7 +342,8 @@ VectorXd Ipm::SolveSchur(const VectorXd& b) const {
   return x;
 }
 
-void Ipm::SolveNewton(double eta, double dkappa_rhs) {
+template <typename BMat, typename BVec>
+void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   // u = lam \ dcomp; right-hand side of the Schur system.
   VectorXd rhs = eta * rx_;
   for (size_t k = 0; k < B_.size(); ++k) {
@@ -309,22 +387,25 @@ void Ipm::SolveNewton(double eta, double dkappa_rhs) {
   dkappa_ = (dkappa_rhs - kappa_ * dtau_) / tau_;
 }
 
-double Ipm::StepLength() const {
-  double a = kInf;
-  for (const BlockState& st : B_) {
-    a = std::min(a, MaxStep(st.lam, st.ds));
-    a = std::min(a, MaxStep(st.lam, st.dz));
-  }
+template <typename BMat, typename BVec>
+double Ipm<BMat, BVec>::StepLength(double bound) const {
+  // The scalar cones first: they give the blocks' screening a tighter bound.
+  double a = bound;
   for (int l = 0; l < P_.num_lp(); ++l) {
     if (dsl_(l) < 0) a = std::min(a, -laml_(l) / dsl_(l));
     if (dzl_(l) < 0) a = std::min(a, -laml_(l) / dzl_(l));
   }
   if (dtau_ < 0) a = std::min(a, -tau_ / dtau_);
   if (dkappa_ < 0) a = std::min(a, -kappa_ / dkappa_);
+  for (const BlockState& st : B_) {
+    a = MaxStep(st.lam, st.ds, a);
+    a = MaxStep(st.lam, st.dz, a);
+  }
   return a;
 }
 
-ConeSolution Ipm::Run() {
+template <typename BMat, typename BVec>
+ConeSolution Ipm<BMat, BVec>::Run() {
   ConeSolution sol;
   m_ = P_.m;
   const int nl = P_.num_lp();
@@ -341,7 +422,9 @@ ConeSolution Ipm::Run() {
     st.lam = VectorXd::Ones(b.n);
     st.s = st.r;
     st.z = st.r;
-    st.At.assign(b.vars.size(), MatrixXd::Zero(b.n, b.n));
+    st.At.assign(b.vars.size(), BMat::Zero(b.n, b.n));
+    st.h = b.h;
+    st.coef.assign(b.coef.begin(), b.coef.end());
     st.tmp.resize(b.n, b.n);
     hnorm2 += b.h.squaredNorm();
   }
@@ -391,7 +474,7 @@ ConeSolution Ipm::Run() {
     sol.z.resize(B_.size());
     if (status == SdpStatus::kPrimalInfeasible) {
       double hz = 0.0;
-      for (size_t k = 0; k < B_.size(); ++k) hz += P_.blocks[k].h.cwiseProduct(B_[k].z).sum();
+      for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
       if (nl > 0) hz += P_.h_lp.dot(zl_);
       for (size_t k = 0; k < B_.size(); ++k) sol.z[k] = B_[k].z / (-hz);
       sol.z_lp = zl_ / (-hz);
@@ -418,7 +501,7 @@ ConeSolution Ipm::Run() {
     double sz = laml_.squaredNorm();
     for (const BlockState& st : B_) sz += st.lam.squaredNorm();
     double hz = nl > 0 ? P_.h_lp.dot(zl_) : 0.0;
-    for (size_t k = 0; k < B_.size(); ++k) hz += P_.blocks[k].h.cwiseProduct(B_[k].z).sum();
+    for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
     const double cx = P_.c.dot(x_);
     double rz2 = rzl_.squaredNorm();
     for (const BlockState& st : B_) rz2 += st.rz.squaredNorm();
@@ -473,7 +556,7 @@ ConeSolution Ipm::Run() {
     if (cx < 0) {
       double r2 = 0.0;
       for (size_t k = 0; k < B_.size(); ++k) {
-        const MatrixXd d = B_[k].rz + tau_ * P_.blocks[k].h;
+        const BMat d = B_[k].rz + tau_ * B_[k].h;
         r2 += d.squaredNorm();
       }
       if (nl > 0) r2 += (rzl_ + tau_ * P_.h_lp).squaredNorm();
@@ -515,17 +598,17 @@ ConeSolution Ipm::Run() {
     const double mu = (sz + tau_ * kappa_) / (nu + 1);
 
     // Predictor (affine scaling).
-    for (BlockState& st : B_) st.dcomp = -MatrixXd(st.lam.cwiseAbs2().asDiagonal());
+    for (BlockState& st : B_) st.dcomp = -BMat(st.lam.cwiseAbs2().asDiagonal());
     dcomp_lp_ = -laml_.cwiseAbs2();
     SolveNewton(1.0, -tau_ * kappa_);
-    const double alpha_a = std::min(1.0, StepLength());
+    const double alpha_a = StepLength(1.0);
     const double sigma = std::pow(std::max(0.0, 1.0 - alpha_a), 3);
     const double eta = 1.0 - sigma;
     // Corrector.
     for (BlockState& st : B_) {
       st.dsa = st.ds;
       st.dza = st.dz;
-      MatrixXd prod = 0.5 * (st.dsa * st.dza + st.dza * st.dsa);
+      BMat prod = 0.5 * (st.dsa * st.dza + st.dza * st.dsa);
       st.dcomp = -prod;
       st.dcomp.diagonal() -= st.lam.cwiseAbs2();
       st.dcomp.diagonal().array() += sigma * mu;
@@ -538,7 +621,8 @@ ConeSolution Ipm::Run() {
     }
     const double dka = dkappa_, dta = dtau_;
     SolveNewton(eta, -tau_ * kappa_ - dta * dka + sigma * mu);
-    const double amax = StepLength();
+    // alpha = min(1, step_fraction * amax): amax matters only below 1 / step_fraction.
+    const double amax = StepLength(1.0 / o_.step_fraction);
     double alpha = std::min(1.0, o_.step_fraction * amax);
     if (!(alpha > 1e-12)) {
       return finish(SdpStatus::kNumericalError, "step length too small", it);
@@ -546,14 +630,14 @@ ConeSolution Ipm::Run() {
 
     // Update: all new scalings first, so that a failure leaves the iterate intact.
     // Backtrack (halve the step) if rounding makes a new iterate indefinite.
-    std::vector<MatrixXd> new_r(B_.size()), new_Q(B_.size());
-    std::vector<VectorXd> new_lam(B_.size());
+    std::vector<BMat> new_r(B_.size()), new_Q(B_.size());
+    std::vector<BVec> new_lam(B_.size());
     bool scaled = false;
     for (int bt = 0; bt < 8 && !scaled; ++bt, alpha *= 0.5) {
       scaled = true;
       for (size_t k = 0; k < B_.size() && scaled; ++k) {
         BlockState& st = B_[k];
-        MatrixXd snew = alpha * st.ds, znew = alpha * st.dz;
+        BMat snew = alpha * st.ds, znew = alpha * st.dz;
         snew.diagonal() += st.lam;
         znew.diagonal() += st.lam;
         snew = 0.5 * (snew + snew.transpose()).eval();
@@ -655,8 +739,10 @@ ConeSolution SolveCone(const ConeProblem& P0, const SdpOptions& options) {
   for (ConeBlock& b : P.blocks) b.h /= rho;
   P.h_lp /= rho;
 
-  Ipm ipm(P, options);
-  ConeSolution s = ipm.Run();
+  int max_block = 0;
+  for (const ConeBlock& b : P.blocks) max_block = std::max(max_block, b.n);
+  ConeSolution s = max_block <= kMaxSmallBlock ? Ipm<SmallMat, SmallVec>(P, options).Run()
+                                               : Ipm<MatrixXd, VectorXd>(P, options).Run();
 
   // Undo: x = rho d .* x^ (a ray: d .* x^), Z_k = gamma beta_k Z^_k.
   if (s.status == SdpStatus::kDualInfeasible) {
