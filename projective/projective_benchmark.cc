@@ -3,7 +3,13 @@
 //
 //   build/bin/projective_benchmark [--views 50,200,500] [--points_per_view 200]
 //       [--visibility 5] [--missing 0.3] [--window 5] [--noise 1] [--outliers 0.05]
-//       [--threads 2]
+//       [--threads 2] [--database_dir DIR]
+//
+// --database_dir DIR: also write each sequence as a COLMAP database
+// DIR/synthetic_<views>.db (tests/synthetic/synthetic_database.h; camera 1
+// with COLMAP's default guess, pairs sharing >= 15 points, true F), for
+// scripts/bench_projective_vs_mapper.py to time `colmap mapper` and
+// `quarch projective_reconstructor` on the same database.
 //
 // The generator sees every point from every view; to get a sequence's
 // locality, point j (of P) is kept only in the views i with
@@ -25,6 +31,7 @@
 #include "projective/normalization.h"
 #include "projective/projective_reconstructor.h"
 #include "tests/projective/synthetic_input.h"
+#include "tests/synthetic/synthetic_database.h"
 
 using namespace quarch;
 
@@ -39,6 +46,7 @@ int main(int argc, char** argv) {
   double missing = 0.3, noise = 1.0, outliers = 0.05;
   int window = 5, threads = 2;
   bool verbose = false;
+  std::string database_dir;
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") {
@@ -60,6 +68,8 @@ int main(int argc, char** argv) {
       outliers = std::stod(v);
     } else if (k == "--verbose") {
       verbose = std::stoi(v) != 0;
+    } else if (k == "--database_dir") {
+      database_dir = v;
     } else if (k == "--threads") {
       threads = std::stoi(v);
     } else {
@@ -85,6 +95,17 @@ int main(int argc, char** argv) {
         if (std::abs(o.view - home) <= visibility) kept.push_back(o);
       }
       scene.observations = std::move(kept);
+    }
+    if (!database_dir.empty()) {
+      SyntheticDatabaseOptions dbo;
+      dbo.camera_from_truth = false;
+      dbo.min_num_matches = 15;
+      dbo.min_num_inliers = 15;
+      dbo.seed = 1;
+      const std::string path = database_dir + "/synthetic_" + std::to_string(m) + ".db";
+      std::remove(path.c_str());
+      WriteSyntheticDatabase(scene, path, dbo);
+      std::printf("# wrote %s\n", path.c_str());
     }
     const test::SyntheticInput in = test::MakeSyntheticInput(scene, window, false);
     const int num_points = scene.num_points();
