@@ -14,6 +14,12 @@ std::vector<OrientedPair> ConsecutivePairsUnder120(int num_views) {
   return pairs;
 }
 
+std::vector<OrientedPair> PairsUnder120(const std::vector<std::pair<int, int>>& pairs) {
+  std::vector<OrientedPair> out;
+  for (const auto& [i, j] : pairs) out.push_back({i, j, false});
+  return out;
+}
+
 Eigen::Matrix2d Lmi2::Evaluate(const Eigen::Vector4d& plane) const {
   Eigen::Matrix2d M;
   M << plane.dot(va), plane.dot(vb), plane.dot(vb), plane.dot(vc);

@@ -31,6 +31,9 @@ struct OrientedPair {
 
 // The default prior of the paper: consecutive views under 120 degrees.
 std::vector<OrientedPair> ConsecutivePairsUnder120(int num_views);
+// The given pairs (i, j), each under 120 degrees (e.g. a spanning tree of the
+// view graph).
+std::vector<OrientedPair> PairsUnder120(const std::vector<std::pair<int, int>>& pairs);
 
 struct Lmi2 {
   Eigen::Vector4d va, vb, vc;

@@ -305,6 +305,12 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     // converged minimum inside the QUARCH set (where the constrained LM would
     // stop too).
     const int num_constrained_starts = static_cast<int>(starts.size());
+    // The DIAC of the calibration views at the plane (x, 1) of the QUARCH frame.
+    auto diac_at = [&](const Eigen::Vector3d& v) {
+      return EstimateDiac(InfiniteHomographies(
+          subset(TransformCameras(PQ, AffineTransform(Eigen::Vector4d(v(0), v(1), v(2), 1.0)))),
+          Eigen::Vector4d::UnitW()));
+    };
     if (options.multistart_diagonal_starts) {
       for (int c = 0; c < 8; ++c) {
         const Eigen::Vector3d dir((c & 1) ? 1.0 : -1.0, (c & 2) ? 1.0 : -1.0,
@@ -343,23 +349,12 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       ++runs;
       if (s.termination_type == TerminationType::kFailure && s.iterations == 0) continue;
       if (s.termination_type == TerminationType::kNoConvergence) continue;
-      const Eigen::Vector4d pq(xs(0), xs(1), xs(2), 1.0);
-      const DiacResult dr = EstimateDiac(InfiniteHomographies(
-          subset(TransformCameras(PQ, AffineTransform(pq))), Eigen::Vector4d::UnitW()));
+      const DiacResult dr = diac_at(xs);
       // Rank: 2 = DIAC positive definite and K plausible (|skew| / fx and the
       // aspect ratio within the multistart_* bounds: a loose prior used only
       // to choose between minima; with noise a wrong minimum can have the
       // lower cost), 1 = DIAC positive definite, 0 = neither.
-      int rank = 0;
-      if (dr.success()) {
-        rank = 1;
-        const double fx = dr.K(0, 0), fy = dr.K(1, 1);
-        const double aspect = fy / fx;
-        if (std::abs(dr.K(0, 1)) <= options.multistart_max_relative_skew * fx &&
-            aspect <= options.multistart_max_aspect_ratio &&
-            aspect >= 1.0 / options.multistart_max_aspect_ratio)
-          rank = 2;
-      }
+      const int rank = !dr.success() ? 0 : IsPlausibleK(dr.K, options) ? 2 : 1;
       if (rank > best_rank || (rank == best_rank && s.final_cost < best)) {
         best = s.final_cost;
         best_rank = rank;
@@ -375,22 +370,18 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     // aspect ~ 1) is kept instead if its K is plausible. The metric bundle
     // adjustment then refines every intrinsic freely.
     std::string fallback_message;
+    bool used_fallback = false;
     if (std::isfinite(best) && best_rank < 2 && options.multistart_linear_daq_fallback) {
       const LinearDaqResult daq = EstimateLinearDaqWithPriors(subset(Pc));
       if (daq.success) {
         const Eigen::Vector4d q = sQ * HQinvT * daq.plane_at_infinity;
         if (std::abs(q(3)) > 1e-12 * q.norm()) {
           const Eigen::Vector3d xd = q.head<3>() / q(3);
-          const DiacResult dr = EstimateDiac(InfiniteHomographies(
-              subset(TransformCameras(PQ, AffineTransform(Eigen::Vector4d(xd(0), xd(1), xd(2), 1.0)))),
-              Eigen::Vector4d::UnitW()));
-          const double aspect = dr.success() ? dr.K(1, 1) / dr.K(0, 0) : 0.0;
-          if (dr.success() &&
-              std::abs(dr.K(0, 1)) <= options.multistart_max_relative_skew * dr.K(0, 0) &&
-              aspect <= options.multistart_max_aspect_ratio &&
-              aspect >= 1.0 / options.multistart_max_aspect_ratio) {
+          const DiacResult dr = diac_at(xd);
+          if (dr.success() && IsPlausibleK(dr.K, options)) {
             x = xd;
             best_rank = 2;
+            used_fallback = true;
             best_s.final_cost = cost.Cost(xd);
             best_s.min_lmi_eigenvalue =
                 MinLmiEigenvalue(lmis, Eigen::Vector4d(xd(0), xd(1), xd(2), 1.0));
@@ -420,7 +411,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                            : best_pd ? " (DIAC positive definite)"
                                      : " (no DIAC positive definite)",
                            fallback_message);
-      result.used_linear_daq_fallback = !fallback_message.empty() && best_rank == 2;
+      result.used_linear_daq_fallback = used_fallback;
     }
   } else if (options.method == SelfCalibrationMethod::kQuarchStarM) {
     const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x, options.constrained_lm);

@@ -194,13 +194,7 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
       throw InputError(StrCat(options.input_path, ": --SelfCalibration.orientation_prior "
                               "view_graph needs observations"));
     }
-    for (const auto& [i, j] : CovisibilitySpanningTree(rec)) {
-      OrientedPair p;
-      p.i = i;
-      p.j = j;
-      p.over_120 = false;
-      sc.orientation_pairs.push_back(p);
-    }
+    sc.orientation_pairs = PairsUnder120(CovisibilitySpanningTree(rec));
   }
 
   out << "Projective reconstruction: " << rec.num_views() << " views, " << rec.num_points()

@@ -166,26 +166,23 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   }
   std::map<int64_t, int> view_of_image;
   for (int v = 0; v < projective.num_views(); ++v) view_of_image[projective.views[v].image_id] = v;
+  // The view graph: verified inlier counts between registered views.
+  std::vector<std::pair<std::pair<int, int>, double>> view_graph;
+  for (const auto& pair : input.pairs) {
+    auto a = view_of_image.find(input.images[pair.image1].image_id);
+    auto b = view_of_image.find(input.images[pair.image2].image_id);
+    if (a == view_of_image.end() || b == view_of_image.end()) continue;
+    view_graph.push_back({{a->second, b->second}, static_cast<double>(pair.matches.rows())});
+  }
   std::vector<std::pair<int, int>> prior_pairs;
   if (options.orientation_prior == "view_graph") {
-    std::vector<std::pair<std::pair<int, int>, double>> edges;
-    for (const auto& pair : input.pairs) {
-      auto a = view_of_image.find(input.images[pair.image1].image_id);
-      auto b = view_of_image.find(input.images[pair.image2].image_id);
-      if (a == view_of_image.end() || b == view_of_image.end()) continue;
-      edges.push_back({{a->second, b->second}, static_cast<double>(pair.matches.rows())});
-    }
-    prior_pairs = MaximumSpanningTree(projective.num_views(), edges);
+    prior_pairs = MaximumSpanningTree(projective.num_views(), view_graph);
   } else {
     for (int v = 0; v + 1 < projective.num_views(); ++v) prior_pairs.emplace_back(v, v + 1);
   }
+  sc.orientation_pairs = PairsUnder120(prior_pairs);
   nlohmann::json prior_json = nlohmann::json::array();
   for (const auto& [i, j] : prior_pairs) {
-    OrientedPair p;
-    p.i = i;
-    p.j = j;
-    p.over_120 = false;
-    sc.orientation_pairs.push_back(p);
     prior_json.push_back({{"image_id1", projective.views[i].image_id},
                           {"image_id2", projective.views[j].image_id},
                           {"under_120_degrees", true}});
@@ -198,11 +195,16 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   log << "Method " << SelfCalibrationMethodToString(sc.method) << ", "
       << sc.orientation_pairs.size() << " pairs under 120 degrees ("
       << options.orientation_prior << ")\n";
+  // The report holds the calibration without its (large) metric cameras and points.
+  auto calibration_json = [&](const SelfCalibrationResult& c) {
+    nlohmann::json j = SelfCalibrationResultToJson(c, projective);
+    j.erase("metric_points");
+    j.erase("metric_cameras");
+    return j;
+  };
   SelfCalibrationResult calibration = SelfCalibrate(projective, sc);
   PrintSelfCalibrationStages(calibration, log);
-  report["self_calibration"] = SelfCalibrationResultToJson(calibration, projective);
-  report["self_calibration"].erase("metric_points");
-  report["self_calibration"].erase("metric_cameras");
+  report["self_calibration"] = calibration_json(calibration);
   // Retry on the views registered first (see SelfCalibratorOptions).
   const int num_retry = std::min(options.retry_calibration_views, projective.num_views());
   if (num_retry >= 3 && num_retry < projective.num_views() &&
@@ -221,21 +223,10 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     std::vector<char> in_subset(projective.num_views(), 0);
     for (int v : retry.calibration_views) in_subset[v] = 1;
     std::vector<std::pair<std::pair<int, int>, double>> edges;
-    for (const auto& pair : input.pairs) {
-      auto a = view_of_image.find(input.images[pair.image1].image_id);
-      auto b = view_of_image.find(input.images[pair.image2].image_id);
-      if (a == view_of_image.end() || b == view_of_image.end()) continue;
-      if (!in_subset[a->second] || !in_subset[b->second]) continue;
-      edges.push_back({{a->second, b->second}, static_cast<double>(pair.matches.rows())});
+    for (const auto& e : view_graph) {
+      if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
     }
-    retry.orientation_pairs.clear();
-    for (const auto& [i, j] : MaximumSpanningTree(projective.num_views(), edges)) {
-      OrientedPair p;
-      p.i = i;
-      p.j = j;
-      p.over_120 = false;
-      retry.orientation_pairs.push_back(p);
-    }
+    retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(projective.num_views(), edges));
     log << "K " << (calibration.success() ? "implausible" : "not found")
         << ": again with the plane at infinity from the " << retry.calibration_views.size()
         << " views registered first\n";
@@ -243,17 +234,16 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     PrintSelfCalibrationStages(second, log);
     nlohmann::json names = nlohmann::json::array();
     for (int v : retry.calibration_views) names.push_back(projective.views[v].name);
+    const bool use_second = second.success() && IsPlausibleK(second.K, retry);
     report["self_calibration_retry"] = {
         {"reason", calibration.success() ? "implausible K" : calibration.message},
         {"calibration_views", names},
         {"status", SelfCalibrationStatusToString(second.status)},
         {"message", second.message},
-        {"used", second.success() && IsPlausibleK(second.K, retry)}};
-    if (second.success() && IsPlausibleK(second.K, retry)) {
+        {"used", use_second}};
+    if (use_second) {
       calibration = second;
-      report["self_calibration"] = SelfCalibrationResultToJson(calibration, projective);
-      report["self_calibration"].erase("metric_points");
-      report["self_calibration"].erase("metric_cameras");
+      report["self_calibration"] = calibration_json(calibration);
     }
   }
   timings["self_calibration"] = timer.ElapsedSeconds();
