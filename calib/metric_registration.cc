@@ -13,16 +13,6 @@
 namespace quarch {
 namespace {
 
-bool Consistent(const Eigen::Matrix3d& K, const Eigen::Matrix3d& Ki,
-                const MetricRegistrationOptions& o) {
-  if (!(std::abs(Ki(2, 2)) > 0) || !Ki.allFinite()) return false;  // no upgraded camera
-  const Eigen::Matrix3d k = Ki / Ki(2, 2);
-  const double fx = K(0, 0), fy = K(1, 1);
-  return std::abs(k(0, 0) / fx - 1) <= o.max_focal_deviation &&
-         std::abs(k(1, 1) / fy - 1) <= o.max_focal_deviation &&
-         std::abs(k(0, 2) - K(0, 2)) <= o.max_principal_point_deviation * fx &&
-         std::abs(k(1, 2) - K(1, 2)) <= o.max_principal_point_deviation * fy;
-}
 
 double Error(const Eigen::Matrix3d& K, const MetricView& v, const Eigen::Vector3d& X,
              const Eigen::Vector2d& x, double* depth) {
@@ -32,6 +22,25 @@ double Error(const Eigen::Matrix3d& K, const MetricView& v, const Eigen::Vector3
 }
 
 }  // namespace
+
+bool ViewAgreesWithK(const Eigen::Matrix3d& K_in, const Eigen::Matrix3d& Ki,
+                     const MetricRegistrationOptions& o) {
+  if (!(std::abs(Ki(2, 2)) > 0) || !Ki.allFinite()) return false;  // no upgraded camera
+  const Eigen::Matrix3d K = K_in / K_in(2, 2);
+  const Eigen::Matrix3d k = Ki / Ki(2, 2);
+  const double fx = K(0, 0), fy = K(1, 1);
+  return std::abs(k(0, 0) / fx - 1) <= o.max_focal_deviation &&
+         std::abs(k(1, 1) / fy - 1) <= o.max_focal_deviation &&
+         std::abs(k(0, 2) - K(0, 2)) <= o.max_principal_point_deviation * fx &&
+         std::abs(k(1, 2) - K(1, 2)) <= o.max_principal_point_deviation * fy;
+}
+
+int NumViewsAgreeingWithK(const Eigen::Matrix3d& K, const std::vector<Eigen::Matrix3d>& view_K,
+                          const MetricRegistrationOptions& options) {
+  int n = 0;
+  for (const auto& Ki : view_K) n += ViewAgreesWithK(K, Ki, options) ? 1 : 0;
+  return n;
+}
 
 MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
                                                     const std::vector<Eigen::Matrix3d>& view_K,
@@ -47,7 +56,7 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
   MetricRegistrationSummary summary;
   const int n = r->num_views();
   std::vector<char> registered(n, 0);
-  for (int i = 0; i < n; ++i) registered[i] = Consistent(K, view_K[i], options);
+  for (int i = 0; i < n; ++i) registered[i] = ViewAgreesWithK(K, view_K[i], options);
   summary.num_seed_views = static_cast<int>(std::count(registered.begin(), registered.end(), 1));
   if (summary.num_seed_views == n) {
     summary.message = StrCat("every view agrees with K: ", n, " views kept");

@@ -62,6 +62,15 @@ struct MetricRegistrationSummary {
   std::string message;
 };
 
+// Does the upgraded camera's K_i of one view agree with the shared K (focal
+// lengths within max_focal_deviation, principal point within
+// max_principal_point_deviation of the focal length)? A zero or non-finite
+// K_i (no upgraded camera) does not.
+bool ViewAgreesWithK(const Eigen::Matrix3d& K, const Eigen::Matrix3d& K_i,
+                     const MetricRegistrationOptions& options);
+int NumViewsAgreeingWithK(const Eigen::Matrix3d& K, const std::vector<Eigen::Matrix3d>& view_K,
+                          const MetricRegistrationOptions& options);
+
 // K: the shared intrinsics (skew allowed); view_K[i]: K_i of the
 // decomposition of view i (a zero matrix: a view without an upgraded camera,
 // e.g. one the projective front end could not register, to be resected);

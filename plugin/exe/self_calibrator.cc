@@ -82,7 +82,8 @@ bool SelfCalibratorOptions::Check() const {
          (output_type == "BIN" || output_type == "TXT") &&
          MetricCameraModelFromName(camera_model, &m) &&
          (orientation_prior == "view_graph" || orientation_prior == "consecutive") &&
-         max_degenerate_pair_fraction >= 0 && min_rotation_deg >= 0 && projective.Check();
+         max_degenerate_pair_fraction >= 0 && min_rotation_deg >= 0 && retry_calibration_views >= 0 &&
+         retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 && projective.Check();
 }
 
 std::vector<std::pair<int, int>> MaximumSpanningTree(
@@ -205,47 +206,110 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   SelfCalibrationResult calibration = SelfCalibrate(projective, sc);
   PrintSelfCalibrationStages(calibration, log);
   report["self_calibration"] = calibration_json(calibration);
-  // Retry on the views registered first (see SelfCalibratorOptions).
-  const int num_retry = std::min(options.retry_calibration_views, projective.num_views());
-  if (num_retry >= 3 && num_retry < projective.num_views() &&
-      (!calibration.success() || !IsPlausibleK(calibration.K, sc))) {
-    SelfCalibrationOptions retry = sc;
-    std::map<int, int> view_of_input;  // input image index -> view
-    for (size_t k = 0; k < input.images.size(); ++k) {
-      auto it = view_of_image.find(input.images[k].image_id);
-      if (it != view_of_image.end()) view_of_input[static_cast<int>(k)] = it->second;
+  // Retry on windows of the registration order (see SelfCalibratorOptions):
+  // each window's plane and DIAC upgrade every view, and the candidate whose K
+  // the most upgraded views agree with is kept.
+  auto num_agreeing = [&](const SelfCalibrationResult& c, const SelfCalibrationOptions& o) {
+    if (!c.success() || !IsPlausibleK(c.K, o)) return -1;
+    std::vector<Eigen::Matrix3d> view_K;
+    for (const auto& d : c.metric_decompositions) view_K.push_back(d.K);
+    return NumViewsAgreeingWithK(c.K, view_K, options.metric_registration);
+  };
+  const int num_views = projective.num_views();
+  const int window = std::min(options.retry_calibration_views, num_views);
+  int best_agreeing = num_agreeing(calibration, sc);
+  const int min_agreeing =
+      static_cast<int>(std::ceil(options.retry_min_agreeing_fraction * num_views));
+  if (window >= 3 && window < num_views && best_agreeing < min_agreeing) {
+    const std::string reason =
+        !calibration.success() ? calibration.message
+        : best_agreeing < 0    ? "implausible K"
+                               : StrCat("only ", best_agreeing, " of ", num_views,
+                                        " upgraded views agree with K");
+    log << "K " << (!calibration.success() ? "not found" : best_agreeing < 0 ? "implausible"
+                                                                              : "weakly supported")
+        << " (" << reason << "): again with the plane at infinity from windows of " << window
+        << " views along the order of registration\n";
+    // The views in the order the projective front end registered them.
+    std::vector<int> order;
+    {
+      std::map<int, int> view_of_input;  // input image index -> view
+      for (size_t k = 0; k < input.images.size(); ++k) {
+        auto it = view_of_image.find(input.images[k].image_id);
+        if (it != view_of_image.end()) view_of_input[static_cast<int>(k)] = it->second;
+      }
+      std::vector<char> seen(num_views, 0);
+      for (int image : projective_report.registration_order) {
+        auto it = view_of_input.find(image);
+        if (it != view_of_input.end() && !seen[it->second]) {
+          order.push_back(it->second);
+          seen[it->second] = 1;
+        }
+      }
+      for (int v = 0; v < num_views; ++v) {
+        if (!seen[v]) order.push_back(v);
+      }
     }
-    for (int image : projective_report.registration_order) {
-      if (static_cast<int>(retry.calibration_views.size()) >= num_retry) break;
-      auto it = view_of_input.find(image);
-      if (it != view_of_input.end()) retry.calibration_views.push_back(it->second);
+    // Windows starting at 0, window / 2, ..., and one ending at the last view.
+    std::vector<int> starts;
+    const int step = std::max(1, window / 2);
+    for (int start = 0; start + window <= num_views; start += step) starts.push_back(start);
+    if (starts.back() + window < num_views) starts.push_back(num_views - window);
+    nlohmann::json attempts = nlohmann::json::array();
+    int used = -1;
+    for (size_t k = 0; k < starts.size() && best_agreeing < num_views; ++k) {
+      SelfCalibrationOptions retry = sc;
+      retry.calibration_views.assign(order.begin() + starts[k],
+                                     order.begin() + starts[k] + window);
+      std::vector<char> in_subset(num_views, 0);
+      for (int v : retry.calibration_views) in_subset[v] = 1;
+      std::vector<std::pair<std::pair<int, int>, double>> edges;
+      for (const auto& e : view_graph) {
+        if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
+      }
+      retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(num_views, edges));
+      const SelfCalibrationResult candidate = SelfCalibrate(projective, retry);
+      const int agreeing = num_agreeing(candidate, retry);
+      log << "window " << k + 1 << " of " << starts.size() << " (registered "
+          << starts[k] + 1 << "-" << starts[k] + window << "): "
+          << SelfCalibrationStatusToString(candidate.status);
+      if (candidate.success()) {
+        log << ", fx " << candidate.K(0, 0) << ", fy " << candidate.K(1, 1) << ", cx "
+            << candidate.K(0, 2) << ", cy " << candidate.K(1, 2) << ", skew "
+            << candidate.K(0, 1) << "; "
+            << (agreeing < 0 ? std::string("implausible")
+                             : StrCat(agreeing, " of ", num_views, " views agree"));
+      }
+      log << "\n";
+      nlohmann::json names = nlohmann::json::array();
+      for (int v : retry.calibration_views) names.push_back(projective.views[v].name);
+      nlohmann::json attempt = {{"calibration_views", names},
+                                {"status", SelfCalibrationStatusToString(candidate.status)},
+                                {"message", candidate.message},
+                                {"plausible", agreeing >= 0},
+                                {"agreeing_views", std::max(agreeing, 0)}};
+      if (candidate.success()) attempt["K"] = KToJson(candidate.K);
+      attempts.push_back(attempt);
+      if (agreeing > best_agreeing) {
+        best_agreeing = agreeing;
+        used = static_cast<int>(k);
+        calibration = candidate;
+      }
     }
-    std::vector<char> in_subset(projective.num_views(), 0);
-    for (int v : retry.calibration_views) in_subset[v] = 1;
-    std::vector<std::pair<std::pair<int, int>, double>> edges;
-    for (const auto& e : view_graph) {
-      if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
-    }
-    retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(projective.num_views(), edges));
-    log << "K " << (calibration.success() ? "implausible" : "not found")
-        << ": again with the plane at infinity from the " << retry.calibration_views.size()
-        << " views registered first\n";
-    const SelfCalibrationResult second = SelfCalibrate(projective, retry);
-    PrintSelfCalibrationStages(second, log);
-    nlohmann::json names = nlohmann::json::array();
-    for (int v : retry.calibration_views) names.push_back(projective.views[v].name);
-    const bool use_second = second.success() && IsPlausibleK(second.K, retry);
-    report["self_calibration_retry"] = {
-        {"reason", calibration.success() ? "implausible K" : calibration.message},
-        {"calibration_views", names},
-        {"status", SelfCalibrationStatusToString(second.status)},
-        {"message", second.message},
-        {"used", use_second}};
-    if (use_second) {
-      calibration = second;
+    report["self_calibration_retry"] = {{"reason", reason},
+                                        {"window", window},
+                                        {"attempts", attempts},
+                                        {"used_attempt", used}};
+    if (used >= 0) {
+      log << "kept window " << used + 1 << ": " << best_agreeing << " of " << num_views
+          << " upgraded views agree with its K\n";
+      PrintSelfCalibrationStages(calibration, log);
       report["self_calibration"] = calibration_json(calibration);
+    } else {
+      log << "no window did better than the first calibration\n";
     }
   }
+  report["self_calibration_agreeing_views"] = std::max(best_agreeing, 0);
   timings["self_calibration"] = timer.ElapsedSeconds();
   if (!calibration.success()) {
     throw InputError(StrCat("self-calibration failed (",
@@ -479,6 +543,13 @@ int RunSelfCalibrator(int argc, char** argv) {
                            "refuse when more pairs than this are planar or panoramic");
   manager.AddDefaultOption("SelfCalibration.min_rotation_deg", &options.min_rotation_deg,
                            "refuse a motion rotating less than this (pure translation)");
+  manager.AddDefaultOption("SelfCalibration.retry_calibration_views",
+                           &options.retry_calibration_views,
+                           "retry on windows of this many views of the registration order when "
+                           "K is not found, implausible or weakly supported (0: no retry)");
+  manager.AddDefaultOption("SelfCalibration.retry_min_agreeing_fraction",
+                           &options.retry_min_agreeing_fraction,
+                           "retry when fewer than this fraction of the upgraded views agree with K");
   manager.AddDefaultOption("MetricBundleAdjustment.outlier_threshold_px",
                            &options.metric_ba.outlier_threshold_px,
                            "observations above this error are removed, pixels");

@@ -62,11 +62,15 @@ struct SelfCalibratorOptions {
   // Largest relative rotation below this (degrees) is refused as a pure
   // translation.
   double min_rotation_deg = 2.0;
-  // When the self-calibrated K is implausible (IsPlausibleK) or the
-  // self-calibration fails, retry with the plane and the DIAC from the first
-  // this many views of the projective registration order (the best
-  // determined; drift grows along it), every view still upgraded. 0: no retry.
+  // When the self-calibration fails, its K is implausible (IsPlausibleK), or
+  // fewer than retry_min_agreeing_fraction of the upgraded views agree with
+  // it (calib/metric_registration.h: ViewAgreesWithK), retry with the plane
+  // and the DIAC from windows of this many views along the projective
+  // registration order (the first window is the best determined; drift grows
+  // along it), every view still upgraded, and keep the candidate whose K the
+  // most upgraded views agree with. 0: no retry.
   int retry_calibration_views = 6;
+  double retry_min_agreeing_fraction = 0.5;
   ProjectiveReconstructorOptions projective;
   // Views whose upgraded camera disagrees with K are re-registered by PnP
   // before the metric BA (calib/metric_registration.h).

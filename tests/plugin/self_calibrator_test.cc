@@ -101,6 +101,43 @@ TEST_F(SelfCalibratorTest, CalibratesAndWritesModelReportAndDatabase) {
   EXPECT_EQ(FileBytes(backup), original);
 }
 
+// The retry on windows of the registration order runs when too few upgraded
+// views agree with K (here: at most the reference view, whose upgraded camera
+// is K [I | 0] up to rounding, the agreement tolerance being ~0), tries
+// every window, and keeps the first calibration when no window does better.
+TEST_F(SelfCalibratorTest, RetryOnWindowsKeepsTheBestSupportedK) {
+  const SyntheticScene scene = Scene(10, 0.5, 37);
+  const fs::path db = Database(scene, "database.db");
+  SelfCalibratorOptions options;
+  options.database_path = db.string();
+  options.output_path = (dir_ / "model").string();
+  options.metric_registration.max_focal_deviation = 1e-12;
+  options.metric_registration.max_principal_point_deviation = 1e-12;
+  options.retry_calibration_views = 6;
+  std::ostringstream log;
+  const SelfCalibratorResult result = RunSelfCalibratorImpl(options, log);
+  const nlohmann::json& retry = result.report["self_calibration_retry"];
+  ASSERT_TRUE(retry.is_object()) << log.str();
+  EXPECT_EQ(retry["window"].get<int>(), 6);
+  // Windows start at 0, 3 and (to end at the last view) 4.
+  ASSERT_EQ(retry["attempts"].size(), 3u);
+  for (const auto& attempt : retry["attempts"]) {
+    EXPECT_EQ(attempt["calibration_views"].size(), 6u);
+    EXPECT_LE(attempt["agreeing_views"].get<int>(), 1);
+  }
+  EXPECT_EQ(retry["used_attempt"].get<int>(), -1);
+  EXPECT_LE(result.report["self_calibration_agreeing_views"].get<int>(), 1);
+  const Eigen::Matrix3d& K = scene.K;
+  EXPECT_NEAR(result.K_self_calibrated(0, 0), K(0, 0), 0.05 * K(0, 0));
+
+  // With the default tolerances every view agrees: no retry.
+  options.metric_registration = MetricRegistrationOptions();
+  options.output_path = (dir_ / "model2").string();
+  const SelfCalibratorResult plain = RunSelfCalibratorImpl(options, log);
+  EXPECT_FALSE(plain.report.contains("self_calibration_retry"));
+  EXPECT_EQ(plain.report["self_calibration_agreeing_views"].get<int>(), 10);
+}
+
 TEST_F(SelfCalibratorTest, TooFewViewsLeaveTheDatabaseUntouched) {
   const fs::path db = Database(Scene(2, 0.0, 32), "two.db");
   const std::string bytes = FileBytes(db);
