@@ -77,6 +77,27 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
     for (const auto& o : r->observations) {
       if (registered[o.view]) seeds.observations.push_back(o);
     }
+    // Only the camera and the seeds' poses are needed from this adjustment:
+    // the longest tracks suffice, the other points are triangulated below.
+    if (options.seed_max_num_points > 0) {
+      std::vector<int> track(r->num_points(), 0);
+      for (const auto& o : seeds.observations) ++track[o.point];
+      std::vector<int> order;
+      for (int j = 0; j < r->num_points(); ++j) {
+        if (track[j] >= 2) order.push_back(j);
+      }
+      if (static_cast<int>(order.size()) > options.seed_max_num_points) {
+        std::stable_sort(order.begin(), order.end(),
+                         [&](int a, int b) { return track[a] > track[b]; });
+        std::vector<char> keep(r->num_points(), 0);
+        for (int k = 0; k < options.seed_max_num_points; ++k) keep[order[k]] = 1;
+        std::vector<ProjectiveObservation> kept;
+        for (const auto& o : seeds.observations) {
+          if (keep[o.point]) kept.push_back(o);
+        }
+        seeds.observations = std::move(kept);
+      }
+    }
     MetricCamera camera;
     MetricBundleAdjustmentSummary ba;
     std::vector<int> new_index;

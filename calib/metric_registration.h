@@ -41,12 +41,15 @@ struct MetricRegistrationOptions {
   int min_num_seed_views = 2;
   int ransac_iterations = 1000;
   // The bundle adjustment of the seed views (shared camera, PINHOLE by
-  // default) before any resection.
+  // default) before any resection, on at most seed_max_num_points points (the
+  // longest tracks among the seeds; 0: all): it only has to give the camera
+  // and the seeds' poses, every other point is triangulated from them.
   MetricBundleAdjustmentOptions seed_bundle_adjustment;
+  int seed_max_num_points = 4000;
   bool Check() const {
     return max_focal_deviation > 0 && max_principal_point_deviation > 0 &&
            max_reprojection_error_px > 0 && min_num_inliers >= 6 && min_num_seed_views >= 2 &&
-           ransac_iterations > 0 && seed_bundle_adjustment.Check();
+           ransac_iterations > 0 && seed_max_num_points >= 0 && seed_bundle_adjustment.Check();
   }
 };
 
