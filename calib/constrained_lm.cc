@@ -108,7 +108,7 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       model.AddLmi(Lm);
     }
     model.SetObjective(AffineExpr::Var(3));
-    const SdpResult sdp = SolveSdp(model, options.sdp);
+    const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
     summary.sdp_iterations += sdp.iterations;
     const bool stalled = (sdp.status == SdpStatus::kNumericalError ||
                           sdp.status == SdpStatus::kIterationLimit) &&

@@ -54,6 +54,7 @@
 #include "calib/levenberg_marquardt.h"
 #include "calib/modulus_cost.h"
 #include "calib/quarch_lmi.h"
+#include "calib/quarch_plane.h"
 #include "calib/sdp/sdp.h"
 
 namespace quarch {
@@ -79,6 +80,9 @@ struct ConstrainedLmOptions {
   // iterates then stay at or above x_0's smallest eigenvalue.
   double initial_lmi_tolerance = 1e-9;  // default 1e-9
   SdpOptions sdp;
+  // The solver of the step SDPs (see SdpSolverFunction in quarch_plane.h);
+  // empty (default): the bundled SolveSdp.
+  SdpSolverFunction sdp_solver;  // default empty
   bool Check() const;
 };
 

@@ -72,6 +72,11 @@ void Finish(const std::vector<Matrix34d>& P, const std::vector<OrientedPair>& pa
 
 }  // namespace
 
+SdpResult SolveSdpWith(const SdpSolverFunction& solver, const SdpModel& model,
+                       const SdpOptions& options) {
+  return solver ? solver(model, options) : SolveSdp(model, options);
+}
+
 bool QuarchPlaneOptions::Check() const { return sdp.Check() && lmi_tolerance >= 0; }
 
 const char* QuarchPlaneStatusToString(QuarchPlaneStatus status) {
@@ -108,7 +113,7 @@ QuarchPlaneResult SolveQuarchMaxMarginSdp(const std::vector<Matrix34d>& P_correc
   for (int k = 0; k < 4; ++k) model.AddBounds(k, -1.0, 1.0);
   for (const auto& lmi : QuarchLmis(P_corrected, pairs)) model.AddLmi(LmiMatrix(lmi));
   model.SetObjective(-AffineExpr::Var(4));  // maximise delta
-  const SdpResult sdp = SolveSdp(model, options.sdp);
+  const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
   QuarchPlaneResult result;
   Finish(P_corrected, pairs, options, sdp, "QUARCH SDP (17)", &result);
   if (result.success()) {
@@ -159,7 +164,7 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
   }
   model.AddLmi(Z);
   model.MaximizeLogDet(Z);
-  const SdpResult sdp = SolveSdp(model, options.sdp);
+  const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
   QuarchPlaneResult result;
   Finish(P_corrected, pairs, options, sdp, "QUARCH log-det SDP (19)", &result);
   // log det Z of the unscaled problem (Z = scale * Z_scaled).

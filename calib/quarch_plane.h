@@ -18,6 +18,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,22 @@
 
 namespace quarch {
 
+// An SDP solver with the signature of SolveSdp (calib/sdp/sdp.h). Every SDP
+// of the self-calibration (the QUARCH planes (17)/(19) here, the steps (22) of
+// the constrained LM) goes through one; empty = the bundled SolveSdp. The hook
+// lets benchmarks and tests swap another solver in (e.g. the SDPA reference of
+// tests/bench/sdpa_sdp_solver.h) without calib/ depending on it.
+// Contract: the model may have a log-det objective (SDP (19)); a solver
+// without one must solve LinearizeLogDet(model) (the exactly equivalent linear
+// SDP the bundled solver solves internally) and return x with the model's
+// num_vars() entries and objective = model.EvaluateObjective(x). The callers
+// use status, x, objective, iterations and message only (not the duals).
+using SdpSolverFunction = std::function<SdpResult(const SdpModel&, const SdpOptions&)>;
+
+// solver(model, options), or SolveSdp(model, options) when solver is empty.
+SdpResult SolveSdpWith(const SdpSolverFunction& solver, const SdpModel& model,
+                       const SdpOptions& options);
+
 struct QuarchPlaneOptions {
   QuarchPlaneOptions() { sdp.relative_gap_tolerance = 1e-7; }
   // Solver options; the relative gap tolerance defaults to 1e-7 here (the
@@ -33,6 +50,10 @@ struct QuarchPlaneOptions {
   // iteration limit), its last iterate is used when it is strictly a QUARCH
   // plane (reported in the message).
   SdpOptions sdp;
+  // The SDP solver; empty (default): the bundled SolveSdp. (The strict
+  // feasibility check that tells "no QUARCH plane" from a solver failure of
+  // (19) always uses the bundled IsStrictlyFeasible.)
+  SdpSolverFunction sdp_solver;  // default empty
   // A plane is a QUARCH plane when its LMIs' smallest normalised eigenvalue
   // (MinLmiEigenvalue) is >= -lmi_tolerance and its centre margin > 0.
   double lmi_tolerance = 1e-9;  // default 1e-9

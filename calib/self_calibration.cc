@@ -94,6 +94,13 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                                     const SelfCalibrationOptions& options) {
   THROW_CHECK(options.Check()) << "invalid SelfCalibrationOptions";
   const Timer total;
+  // The sub-solvers' options, with options.sdp_solver (if set) in both.
+  QuarchPlaneOptions quarch_plane_options = options.quarch_plane;
+  ConstrainedLmOptions constrained_lm_options = options.constrained_lm;
+  if (options.sdp_solver) {
+    quarch_plane_options.sdp_solver = options.sdp_solver;
+    constrained_lm_options.sdp_solver = options.sdp_solver;
+  }
   SelfCalibrationResult result;
   auto finish = [&](SelfCalibrationStatus status, const std::string& message) {
     result.status = status;
@@ -205,8 +212,8 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   } else {
     const QuarchPlaneResult quarch =
         options.quarch_sdp == QuarchPlaneSdp::kLogDet
-            ? SolveQuarchLogDetSdp(Pc, pairs, options.quarch_plane)
-            : SolveQuarchMaxMarginSdp(Pc, pairs, options.quarch_plane);
+            ? SolveQuarchLogDetSdp(Pc, pairs, quarch_plane_options)
+            : SolveQuarchMaxMarginSdp(Pc, pairs, quarch_plane_options);
     if (!quarch.success()) {
       return finish(quarch.status == QuarchPlaneStatus::kInfeasible
                         ? SelfCalibrationStatus::kQuarchInfeasible
@@ -268,7 +275,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                                 -options.constrained_lm.initial_lmi_tolerance)
         starts.push_back(xs);
     };
-    const QuarchPlaneResult mm = SolveQuarchMaxMarginSdp(Pc, pairs, options.quarch_plane);
+    const QuarchPlaneResult mm = SolveQuarchMaxMarginSdp(Pc, pairs, quarch_plane_options);
     if (mm.success()) add_plane(mm.plane);
     const QuarcResult qc = SolveQuarcLp(Pc, {});
     if (qc.success()) add_plane(qc.plane);
@@ -328,7 +335,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       Eigen::Vector3d xs = starts[k];
       ConstrainedLmSummary s;
       if (k < num_constrained_starts) {
-        s = MinimizeConstrainedLm(cost, lmis, &xs, options.constrained_lm);
+        s = MinimizeConstrainedLm(cost, lmis, &xs, constrained_lm_options);
         total_sdps += s.iterations;
       } else {
         Eigen::VectorXd xv = xs;
@@ -414,7 +421,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       result.used_linear_daq_fallback = used_fallback;
     }
   } else if (options.method == SelfCalibrationMethod::kQuarchStarM) {
-    const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x, options.constrained_lm);
+    const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x, constrained_lm_options);
     result.termination_type = s.termination_type;
     result.iterations = s.iterations;
     result.final_cost = s.final_cost;

@@ -98,6 +98,13 @@ struct SelfCalibrationOptions {
   bool multistart_linear_daq_fallback = true;  // default true
   // Normalise image coordinates with the image size (when known).
   bool normalize_image_coordinates = true;  // default true
+  // The SDP solver for every SDP of the method (the QUARCH plane (17)/(19),
+  // the multistart's (17) plane, the constrained LM's steps (22)); see
+  // SdpSolverFunction (quarch_plane.h). Empty (default): the bundled SolveSdp,
+  // or whatever quarch_plane.sdp_solver / constrained_lm.sdp_solver say; if
+  // set, it overrides both. For benchmarks and tests (quarch_stage_benchmark
+  // swaps SDPA in).
+  SdpSolverFunction sdp_solver;  // default empty
   SignCorrectionOptions sign_correction;
   QuarchPlaneOptions quarch_plane;
   LevenbergMarquardtOptions lm;
