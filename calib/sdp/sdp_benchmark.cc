@@ -1,10 +1,33 @@
 // Benchmark of the bundled SDP solver against SDPA on the papers' problem
 // shapes: QUARCH (19) and the LM step (22) at 4, 8, 16, 32, 64 views, and the
 // DAQ pruning margin problem (11)+(13) at 8 views. The same seeded instances
-// are solved by both in one run (each timed from the SdpModel to the answer,
-// SDPA single-threaded). Prints a table and one final JSON line.
+// are solved by both in one run, SDPA single-threaded (setNumThreads(1); run
+// with OPENBLAS_NUM_THREADS=1 so that its BLAS is single-threaded too).
 //
-//   build/bin/sdp_benchmark [--instances N]   (default N = 40 per row)
+// What is timed (no I/O on either side; SDPA's warnings to std::cout are
+// discarded, see ReferenceOptions::quiet):
+//  - ours: SolveSdp(model), i.e. from the SdpModel to the answer, including
+//    our model conversion (log-det reformulation, cone form, equilibration);
+//  - SDPA: its own work only (initializeUpperTriangle, initializeSolve,
+//    solve), from the already linearised model; the data entry (SDPA object,
+//    block structure, inputElement calls) is timed apart (sdpa_in) and not
+//    counted.
+// Both as wall-clock time (ours_ms, sdpa_ms) and as CPU time of the process
+// (ours_cpu, sdpa_cpu; all threads). The headline speedup is by CPU time,
+// sdpa_cpu / ours_cpu: SDPA 7 hands its Schur complement to pthreads even with
+// one thread and waits for them (hundreds of context switches per solve), so
+// its wall-clock time on a shared, loaded machine is mostly scheduling
+// latency and swings 2-4x between runs; CPU time counts its work (including
+// the threads' creation) and not the wait. sp_wall is the wall-clock ratio.
+// Tolerances: ours the defaults (relative gap and feasibility 1e-8); SDPA
+// epsilonStar = epsilonDash = --sdpa_epsilon (default 1e-7, SDPA's own
+// default; 1e-8 matches our tolerance but SDPA then often ends "pdFEAS"
+// instead of "pdOPT" on the LM step). Prints a table and one final JSON line.
+//
+//   build/bin/sdp_benchmark [--instances N] [--class quarch19,lm22,daq]
+//                           [--sdpa_epsilon E] [--ours_only] [--repeat R]
+// (default N = 40 per row; --ours_only --repeat R solves each instance R
+// times with our solver only, for profiling.)
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -34,20 +57,45 @@ double Median(std::vector<double> v) {
 struct Row {
   std::string cls;
   int views = 0;
-  std::vector<double> ours_ms, ref_ms, speedup;
+  // Wall-clock and process CPU times (ms), speedups by CPU time (headline)
+  // and by wall-clock time.
+  std::vector<double> ours_iters;
+  std::vector<double> ours_ms, ours_cpu_ms, ref_ms, ref_cpu_ms, ref_in_ms, speedup, speedup_wall;
   int agree = 0, confident = 0, ours_ok = 0;
   double max_rel_diff = 0.0;
 };
 
 int Main(int argc, char** argv) {
   int instances = 40;
-  for (int i = 1; i + 1 < argc; ++i) {
-    if (std::strcmp(argv[i], "--instances") == 0) instances = std::max(1, std::atoi(argv[i + 1]));
+  int repeat = 1;
+  bool ours_only = false;
+  std::string classes = "quarch19,lm22,daq";
+  sdp_test::ReferenceOptions ref_options;
+  for (int i = 1; i < argc; ++i) {
+    const bool has_value = i + 1 < argc;
+    if (std::strcmp(argv[i], "--instances") == 0 && has_value) {
+      instances = std::max(1, std::atoi(argv[++i]));
+    } else if (std::strcmp(argv[i], "--repeat") == 0 && has_value) {
+      repeat = std::max(1, std::atoi(argv[++i]));
+    } else if (std::strcmp(argv[i], "--class") == 0 && has_value) {
+      classes = argv[++i];
+    } else if (std::strcmp(argv[i], "--sdpa_epsilon") == 0 && has_value) {
+      ref_options.epsilon = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--ours_only") == 0) {
+      ours_only = true;
+    } else {
+      std::fprintf(stderr, "unknown or incomplete option %s\n", argv[i]);
+      return 1;
+    }
   }
+  auto wanted = [&](const std::string& cls) {
+    return ("," + classes + ",").find("," + cls + ",") != std::string::npos;
+  };
   std::vector<Row> rows;
-  std::map<std::string, std::vector<double>> pooled;
+  std::map<std::string, std::vector<double>> pooled, pooled_wall;
   double max_rel_diff = 0.0;
   auto run = [&](const std::string& cls, int views, auto make, auto to_obj, auto scale_of) {
+    if (!wanted(cls)) return;
     Row row;
     row.cls = cls;
     row.views = views;
@@ -55,17 +103,25 @@ int Main(int argc, char** argv) {
     for (int t = 0; t < instances; ++t) {
       const SdpModel model = make(rng, views, t);
       const SdpModel lin = LinearizeLogDet(model);
+      const double cpu0 = sdp_test::ProcessCpuMs();
       Timer timer;
-      const SdpResult ours = SolveSdp(model);
-      const double t_ours = 1e3 * timer.ElapsedSeconds();
-      timer.Restart();
-      const sdp_test::ReferenceResult ref = sdp_test::SolveWithSdpa(lin);
-      const double t_ref = 1e3 * timer.ElapsedSeconds();
+      SdpResult ours = SolveSdp(model);
+      for (int r = 1; r < repeat; ++r) ours = SolveSdp(model);
+      const double t_ours = 1e3 * timer.ElapsedSeconds() / repeat;
+      const double cpu_ours = (sdp_test::ProcessCpuMs() - cpu0) / repeat;
       row.ours_ms.push_back(t_ours);
-      row.ref_ms.push_back(t_ref);
-      row.speedup.push_back(t_ref / std::max(t_ours, 1e-6));
-      pooled[cls].push_back(t_ref / std::max(t_ours, 1e-6));
+      row.ours_cpu_ms.push_back(cpu_ours);
+      row.ours_iters.push_back(ours.iterations);
       if (ours.usable()) ++row.ours_ok;
+      if (ours_only) continue;
+      const sdp_test::ReferenceResult ref = sdp_test::SolveWithSdpa(lin, ref_options);
+      row.ref_in_ms.push_back(ref.input_ms);
+      row.ref_ms.push_back(ref.solve_ms);
+      row.ref_cpu_ms.push_back(ref.solve_cpu_ms);
+      row.speedup.push_back(ref.solve_cpu_ms / std::max(cpu_ours, 1e-6));
+      row.speedup_wall.push_back(ref.solve_ms / std::max(t_ours, 1e-6));
+      pooled[cls].push_back(row.speedup.back());
+      pooled_wall[cls].push_back(row.speedup_wall.back());
       if (ref.confident) {
         ++row.confident;
         const SdpStatus os = ours.usable() ? SdpStatus::kSolved : ours.status;
@@ -78,14 +134,19 @@ int Main(int argc, char** argv) {
       }
     }
     max_rel_diff = std::max(max_rel_diff, row.max_rel_diff);
-    std::printf("%-9s %5d %5d %11.3f %11.3f %9.1f %8d/%-4d %8d/%-4d %12.2e\n", cls.c_str(), views,
-                instances, Median(row.ours_ms), Median(row.ref_ms), Median(row.speedup), row.ours_ok,
-                instances, row.agree, row.confident, row.max_rel_diff);
+    double mean_iters = 0.0;
+    for (double v : row.ours_iters) mean_iters += v / row.ours_iters.size();
+    std::printf("%-9s %5d %4d %5.1f %8.3f %8.3f %8.3f %8.3f %7.3f %8.1f %8.1f %6d/%-4d %6d/%-4d %10.2e\n",
+                cls.c_str(), views, instances, mean_iters, Median(row.ours_ms), Median(row.ours_cpu_ms),
+                Median(row.ref_ms), Median(row.ref_cpu_ms), Median(row.ref_in_ms),
+                Median(row.speedup), Median(row.speedup_wall), row.ours_ok, instances, row.agree,
+                row.confident, row.max_rel_diff);
     std::fflush(stdout);
     rows.push_back(row);
   };
-  std::printf("%-9s %5s %5s %11s %11s %9s %13s %13s %12s\n", "class", "views", "n", "ours_ms",
-              "sdpa_ms", "speedup", "ours_solved", "status_agree", "max_rel_obj");
+  std::printf("%-9s %5s %4s %5s %8s %8s %8s %8s %7s %8s %8s %11s %11s %10s\n", "class", "views", "n",
+              "iters", "ours_ms", "ours_cpu", "sdpa_ms", "sdpa_cpu", "sdpa_in", "speedup", "sp_wall",
+              "ours_solved", "status_agr", "max_relobj");
   auto log2det = [](double v) { return 2.0 * std::log(-v); };
   auto ident = [](double v) { return v; };
   auto floor_scale = [](const SdpModel&) { return 1e-3; };
@@ -113,6 +174,12 @@ int Main(int argc, char** argv) {
     std::printf("%s\"%s\": %.2f", first ? "" : ", ", kv.first.c_str(), Median(kv.second));
     first = false;
   }
+  std::printf("}, \"median_speedup_wall_vs_reference\": {");
+  first = true;
+  for (const auto& kv : pooled_wall) {
+    std::printf("%s\"%s\": %.2f", first ? "" : ", ", kv.first.c_str(), Median(kv.second));
+    first = false;
+  }
   std::printf("}, \"median_speedup_by_views\": {");
   first = true;
   for (const Row& r : rows) {
@@ -125,8 +192,8 @@ int Main(int argc, char** argv) {
     std::printf("%s\"%s_%d\": %.4f", first ? "" : ", ", r.cls.c_str(), r.views, Median(r.ours_ms));
     first = false;
   }
-  std::printf("}, \"max_rel_objective_diff\": %.3e, \"reference\": \"SDPA 7.3 (epsilon 1e-7, 1 thread)\"}\n",
-              max_rel_diff);
+  std::printf("}, \"max_rel_objective_diff\": %.3e, \"reference\": \"SDPA 7.3 (epsilon %g, 1 thread, "
+              "solve only)\"}\n", max_rel_diff, ref_options.epsilon);
   return 0;
 }
 

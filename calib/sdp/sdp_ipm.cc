@@ -15,6 +15,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <type_traits>
 
 #include <Eigen/Cholesky>
 #include <Eigen/QR>
@@ -177,6 +178,13 @@ void JordanDivide(const BVec& lam, const BMat& D, BMat* U) {
 }
 
 // NT scaling of (s~, z~): s~ = r~ L r~', z~ = Q~' L Q~. Returns false on failure.
+// With s~ = Ls Ls', z~ = Lz Lz' and the SVD Lz' Ls = U L V': r~ = Ls V L^-1/2,
+// Q~ = L^-1/2 U' Lz' (CVXOPT's update). The SVD is taken from the symmetric
+// eigendecomposition P'P = V L^2 V' (P = Lz' Ls), U = P V L^-1, which is 2-3x
+// cheaper than a Jacobi SVD for these sizes; it is exact up to a relative
+// error ~ eps * (L_max / L_min)^2 in the small singular values, so the
+// Jacobi SVD of P is used instead when L_min / L_max < 1e-3 (on the central
+// path all L_i equal sqrt(mu), so this is the rare case).
 template <typename Mat, typename BMat, typename BVec>
 bool NtScalingT(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
                 BVec* lam) {
@@ -186,6 +194,23 @@ bool NtScalingT(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
   const Mat Ls = ls.matrixL();
   const Mat Lz = lz.matrixL();
   const Mat P = Lz.transpose() * Ls;
+  {
+    const Mat PtP = P.transpose() * P;
+    Eigen::SelfAdjointEigenSolver<Mat> es(PtP);
+    if (es.info() == Eigen::Success) {
+      const auto& ev = es.eigenvalues();  // ascending
+      const double emax = ev(ev.size() - 1);
+      if (ev(0) > 1e-6 * emax && std::isfinite(emax)) {
+        *lam = ev.cwiseSqrt();
+        const BVec isq = lam->cwiseSqrt().cwiseInverse();
+        const BVec il = lam->cwiseInverse();
+        const Mat U = P * es.eigenvectors() * il.asDiagonal();
+        *rt = Ls * es.eigenvectors() * isq.asDiagonal();
+        *Qt = isq.asDiagonal() * U.transpose() * Lz.transpose();
+        return true;
+      }
+    }
+  }
   Eigen::JacobiSVD<Mat> svd(P, Eigen::ComputeFullU | Eigen::ComputeFullV);
   *lam = svd.singularValues();
   if (!(lam->minCoeff() > 0) || !lam->allFinite()) return false;
@@ -208,6 +233,79 @@ bool NtScaling(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
     case 8: return NtScalingT<Eigen::Matrix<double, 8, 8>>(st, zt, rt, Qt, lam);
     default: return NtScalingT<BMat>(st, zt, rt, Qt, lam);
   }
+}
+
+// Fixed-size block kernels: the per-block congruences of every iteration on
+// Eigen::Map<Matrix<N, N>> views of the blocks' (contiguous, leading
+// dimension n) storage, N = 2..8, else dynamic. Dispatch by block size.
+template <int N>
+using MapMat = Eigen::Map<Eigen::Matrix<double, N, N>>;
+template <int N>
+using CMapMat = Eigen::Map<const Eigen::Matrix<double, N, N>>;
+
+template <int N, typename BMat>
+MapMat<N> Mp(BMat& A) {
+  return MapMat<N>(A.data(), A.rows(), A.cols());
+}
+template <int N, typename BMat>
+CMapMat<N> CMp(const BMat& A) {
+  return CMapMat<N>(A.data(), A.rows(), A.cols());
+}
+
+template <typename F>
+void DispatchSize(int n, F&& f) {
+  switch (n) {
+    case 2: f(std::integral_constant<int, 2>()); break;
+    case 3: f(std::integral_constant<int, 3>()); break;
+    case 4: f(std::integral_constant<int, 4>()); break;
+    case 5: f(std::integral_constant<int, 5>()); break;
+    case 6: f(std::integral_constant<int, 6>()); break;
+    case 7: f(std::integral_constant<int, 7>()); break;
+    case 8: f(std::integral_constant<int, 8>()); break;
+    default: f(std::integral_constant<int, Eigen::Dynamic>()); break;
+  }
+}
+
+// *out = Q A Q' (all n x n; out is resized).
+template <typename BMat>
+void Congruence(const BMat& Q, const BMat& A, BMat* out) {
+  out->resize(Q.rows(), Q.rows());
+  DispatchSize(static_cast<int>(Q.rows()), [&](auto nc) {
+    constexpr int N = decltype(nc)::value;
+    using Fixed = std::conditional_t<N == Eigen::Dynamic, BMat, Eigen::Matrix<double, N, N>>;
+    const Fixed T = CMp<N>(Q) * CMp<N>(A);
+    Mp<N>(*out).noalias() = T * CMp<N>(Q).transpose();
+  });
+}
+
+// The scaling update: r <- r r~, Q <- Q~ Q, s = r diag(lam) r', z = Q' diag(lam) Q.
+template <typename BMat, typename BVec>
+void UpdateScaling(const BMat& rt, const BMat& Qt, const BVec& lam, BMat* r, BMat* Q, BMat* s,
+                   BMat* z) {
+  DispatchSize(static_cast<int>(lam.size()), [&](auto nc) {
+    constexpr int N = decltype(nc)::value;
+    using Fixed = std::conditional_t<N == Eigen::Dynamic, BMat, Eigen::Matrix<double, N, N>>;
+    const Fixed rn = CMp<N>(*r) * CMp<N>(rt);
+    const Fixed Qn = CMp<N>(Qt) * CMp<N>(*Q);
+    Mp<N>(*r) = rn;
+    Mp<N>(*Q) = Qn;
+    const Fixed rl = rn * lam.asDiagonal();
+    Mp<N>(*s).noalias() = rl * rn.transpose();
+    const Fixed lq = lam.asDiagonal() * Qn;
+    Mp<N>(*z).noalias() = Qn.transpose() * lq;
+  });
+}
+
+// *out = (A B + B A) / 2.
+template <typename BMat>
+void SymProduct(const BMat& A, const BMat& B, BMat* out) {
+  out->resize(A.rows(), A.rows());
+  DispatchSize(static_cast<int>(A.rows()), [&](auto nc) {
+    constexpr int N = decltype(nc)::value;
+    using Fixed = std::conditional_t<N == Eigen::Dynamic, BMat, Eigen::Matrix<double, N, N>>;
+    const Fixed T = CMp<N>(A) * CMp<N>(B);
+    Mp<N>(*out) = 0.5 * (T + T.transpose());
+  });
 }
 
 template <typename BMat, typename BVec>
@@ -291,12 +389,10 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
     const int nv = static_cast<int>(b.vars.size());
-    for (int j = 0; j < nv; ++j) {
-      st.tmp.noalias() = st.Q * st.coef[j];
-      st.At[j].noalias() = st.tmp * st.Q.transpose();
-    }
-    st.tmp.noalias() = st.Q * st.h;
-    st.ht.noalias() = st.tmp * st.Q.transpose();
+    for (int j = 0; j < nv; ++j) Congruence(st.Q, st.coef[j], &st.At[j]);
+    Congruence(st.Q, st.h, &st.ht);
+    // Q rz Q' (the residual is fixed for both Newton solves of the iteration).
+    Congruence(st.Q, st.rz, &st.rzt);
     for (int r = 0; r < st.n; ++r) {
       for (int c = r; c < st.n; ++c, ++row) {
         const double w = r == c ? 1.0 : sqrt2;
@@ -350,8 +446,6 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
     JordanDivide(st.lam, st.dcomp, &st.u);
-    st.tmp.noalias() = st.Q * st.rz;
-    st.rzt.noalias() = st.tmp * st.Q.transpose();
     st.z1 = st.u + eta * st.rzt;  // temporarily: u + eta rz~
     for (size_t j = 0; j < b.vars.size(); ++j) rhs(b.vars[j]) += st.At[j].cwiseProduct(st.z1).sum();
   }
@@ -608,8 +702,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     for (BlockState& st : B_) {
       st.dsa = st.ds;
       st.dza = st.dz;
-      BMat prod = 0.5 * (st.dsa * st.dza + st.dza * st.dsa);
-      st.dcomp = -prod;
+      SymProduct(st.dsa, st.dza, &st.dcomp);
+      st.dcomp = -st.dcomp;
       st.dcomp.diagonal() -= st.lam.cwiseAbs2();
       st.dcomp.diagonal().array() += sigma * mu;
     }
@@ -651,11 +745,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     }
     for (size_t k = 0; k < B_.size(); ++k) {
       BlockState& st = B_[k];
-      st.r = st.r * new_r[k];
-      st.Q = new_Q[k] * st.Q;
       st.lam = new_lam[k];
-      st.s = st.r * st.lam.asDiagonal() * st.r.transpose();
-      st.z = st.Q.transpose() * st.lam.asDiagonal() * st.Q;
+      UpdateScaling(new_r[k], new_Q[k], st.lam, &st.r, &st.Q, &st.s, &st.z);
     }
     if (nl > 0) {
       const VectorXd snew = rl_.cwiseProduct(laml_ + alpha * dsl_);

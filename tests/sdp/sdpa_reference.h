@@ -7,7 +7,11 @@
 // ours with F_0 -> -F_0; equalities become two LP rows each.
 #pragma once
 
+#include <chrono>
 #include <cstdio>
+#include <ctime>
+#include <iostream>
+#include <streambuf>
 #include <string>
 
 #include <sdpa_call.h>
@@ -28,11 +32,38 @@ struct ReferenceResult {
   double dual_objective = 0.0;
   int iterations = 0;
   Eigen::VectorXd x;
+  // Wall-clock time (ms) of the data entry (SDPA object, block structure and
+  // inputElement calls: the model conversion) and of SDPA's own work
+  // (initializeUpperTriangle, initializeSolve, solve); solve_cpu_ms is the
+  // CPU time of the process (all threads: SDPA 7 runs its Schur complement
+  // in pthreads and waits for them, so its wall time includes scheduling
+  // latency, which a loaded machine inflates) over the same span.
+  double input_ms = 0.0;
+  double solve_ms = 0.0;
+  double solve_cpu_ms = 0.0;
 };
+
+// CPU time of the process (all threads), in ms.
+inline double ProcessCpuMs() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
 
 struct ReferenceOptions {
   double epsilon = 1e-7;   // epsilonStar and epsilonDash (SDPA's defaults)
   int max_iterations = 100;
+  // SDPA 7 prints warnings ("Strange behavior : primal < dual", ...) to
+  // std::cout with endl inside solve(); they are discarded (no I/O in the
+  // timed span, no clutter in the benchmark table).
+  bool quiet = true;
+};
+
+// A stream buffer that drops everything (for ReferenceOptions::quiet).
+class NullStreamBuf : public std::streambuf {
+ protected:
+  int overflow(int c) override { return traits_type::not_eof(c); }
+  std::streamsize xsputn(const char*, std::streamsize n) override { return n; }
 };
 
 inline ReferenceResult SolveWithSdpa(const SdpModel& model,
@@ -40,6 +71,8 @@ inline ReferenceResult SolveWithSdpa(const SdpModel& model,
   THROW_CHECK(!model.has_log_det()) << "pass LinearizeLogDet(model)";
   const int m = model.num_vars();
   THROW_CHECK_GE(m, 1);
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point t_start = Clock::now();
   SDPA sdpa;
   sdpa.setDisplay(nullptr);
   sdpa.setResultFile(nullptr);
@@ -104,11 +137,21 @@ inline ReferenceResult SolveWithSdpa(const SdpModel& model,
     ++row;
     input_expr(lp_block, row, row, model.equality(j), -1.0);
   }
+  NullStreamBuf null_buf;
+  std::streambuf* const cout_buf = options.quiet ? std::cout.rdbuf(&null_buf) : nullptr;
+  const Clock::time_point t_input = Clock::now();
+  const double cpu_input = ProcessCpuMs();
   sdpa.initializeUpperTriangle();
   sdpa.initializeSolve();
   sdpa.solve();
+  const double cpu_solve = ProcessCpuMs();
+  const Clock::time_point t_solve = Clock::now();
+  if (cout_buf != nullptr) std::cout.rdbuf(cout_buf);
 
   ReferenceResult r;
+  r.input_ms = 1e3 * std::chrono::duration<double>(t_input - t_start).count();
+  r.solve_ms = 1e3 * std::chrono::duration<double>(t_solve - t_input).count();
+  r.solve_cpu_ms = cpu_solve - cpu_input;
   char phase[64];
   sdpa.getPhaseString(phase);
   r.phase = phase;
