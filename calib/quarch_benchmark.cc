@@ -1,5 +1,5 @@
 // Synthetic benchmark of QUARCH self-calibration (the paper's Section 5.1
-// protocol, issue 4): 500 points in the unit sphere, cameras 2.75-3.45 units
+// protocol, issue 4; instances from tests/bench/synthetic_projective_instance.h): 500 points in the unit sphere, cameras 2.75-3.45 units
 // away facing it, consecutive rotation in [20, 60] deg, f = 300, pp (128, 128),
 // Gaussian pixel noise; the projective reconstruction comes from a projective
 // bundle adjustment (trivial loss, no outlier removal) started from the true
@@ -32,8 +32,7 @@
 
 #include "calib/self_calibration.h"
 #include "calib/util/timer.h"
-#include "projective/bundle_adjustment.h"
-#include "tests/synthetic/synthetic_scene.h"
+#include "tests/bench/synthetic_projective_instance.h"
 
 namespace quarch {
 namespace {
@@ -169,46 +168,18 @@ int Run(int argc, char** argv) {
     for (const double sigma : noise) {
       std::vector<std::vector<Sample>> all(ms.size());
       for (int t = 0; t < trials; ++t) {
-        SyntheticSceneOptions so;
-        so.num_views = nv;
-        so.num_points = 500;
-        so.pixel_noise = sigma;
-        so.translation_perturbation = translation_perturbation;
-        so.seed = seed * 1000003ULL + nv * 10007ULL + static_cast<uint64_t>(sigma * 100) * 101ULL + t;
-        const SyntheticScene scene = GenerateSyntheticScene(so);
-        std::mt19937_64 rng(so.seed + 777);
-        const Eigen::Matrix4d H = RandomProjectiveTransform(&rng, transform_magnitude);
-        const Eigen::Matrix4d Hinv = H.inverse();
-        ProjectiveReconstruction rec;
-        rec.width = scene.width;
-        rec.height = scene.height;
-        for (int i = 0; i < nv; ++i) {
-          ProjectiveView v;
-          v.P = scene.P(i) * Hinv;
-          rec.views.push_back(v);
-        }
-        for (const auto& X : scene.points) rec.points.push_back(H * X.homogeneous());
-        for (const auto& o : scene.observations) {
-          ProjectiveObservation po;
-          po.view = o.view;
-          po.point = o.point;
-          po.xy = o.xy;
-          rec.observations.push_back(po);
-        }
-        ProjectiveBundleAdjustmentOptions ba;
-        ba.loss = ProjectiveBundleAdjustmentOptions::Loss::kTrivial;
-        ba.outlier_threshold_px = 0;  // keep every point: indices stay the truth's
-        ba.num_threads = 1;
-        ProjectiveBundleAdjustmentSummary bs;
-        if (sigma > 0 && !ProjectiveBundleAdjust(ba, &rec, &bs)) continue;
-        if (rec.num_points() != scene.num_points()) continue;
+        const SyntheticProjectiveInstance inst = MakeSyntheticProjectiveInstance(
+            nv, sigma, seed, t, translation_perturbation, transform_magnitude);
+        if (!inst.ok) continue;
+        const SyntheticScene& scene = inst.scene;
+        const ProjectiveReconstruction& rec = inst.rec;
         const Eigen::Matrix3Xd truth = Cloud(scene.points);
         const Eigen::Matrix3Xd fit = ProjectiveFit(rec.points, truth);
         // The "same minimum" reference: unconstrained LM on (18) from the
         // true plane at infinity of the reconstruction's frame.
         SelfCalibrationOptions ref_options;
         ref_options.method = SelfCalibrationMethod::kQuarchM;
-        ref_options.start_plane = Hinv.transpose() * Eigen::Vector4d::UnitW();
+        ref_options.start_plane = inst.TruePlaneAtInfinity();
         const SelfCalibrationResult ref = SelfCalibrate(rec, ref_options);
         for (size_t m = 0; m < ms.size(); ++m) {
           SelfCalibrationOptions o;

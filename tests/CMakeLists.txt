@@ -88,3 +88,11 @@ else()
   message(WARNING "SDPA (libsdpa-dev) not found: sdp_crosscheck_test / sdp_benchmark will not link")
 endif()
 # ---- END sdp
+
+# ---- BEGIN stage benchmark (issue 4): quarch_stage_benchmark runs the whole
+# self-calibration on SDPA through tests/bench/sdpa_sdp_solver.h (which wraps
+# tests/sdp/sdpa_reference.h); it links SDPA like the sdp block above.
+if(QUARCH_SDPA_LIB AND TARGET quarch_stage_benchmark)
+  target_link_libraries(quarch_stage_benchmark PRIVATE ${QUARCH_SDPA_LIBS})
+endif()
+# ---- END stage benchmark

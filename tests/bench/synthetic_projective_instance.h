@@ -1,0 +1,80 @@
+// One trial of the QUARCH paper's synthetic protocol (Section 5.1; issue 4),
+// shared by quarch_benchmark and quarch_stage_benchmark so that both run the
+// same seeded instances: the scene of tests/synthetic/synthetic_scene.h (500
+// points in the unit sphere, cameras 2.75-3.45 units away facing it,
+// consecutive rotation in [20, 60] deg, f = 300, pp (128, 128), Gaussian
+// pixel noise), seen through a random projective transform (magnitude 0.5)
+// and, with noise, refined by a projective bundle adjustment (trivial loss, no
+// outlier removal, one thread) started from those true projective cameras.
+#pragma once
+
+#include <Eigen/Dense>
+#include <cstdint>
+#include <random>
+
+#include "projective/bundle_adjustment.h"
+#include "projective/projective_reconstruction.h"
+#include "tests/synthetic/synthetic_scene.h"
+
+namespace quarch {
+
+struct SyntheticProjectiveInstance {
+  SyntheticScene scene;
+  Eigen::Matrix4d H = Eigen::Matrix4d::Identity();  // projective frame = H * metric
+  ProjectiveReconstruction rec;
+  // false: the bundle adjustment failed or dropped points (skip the trial).
+  bool ok = false;
+  // The true plane at infinity in the reconstruction's frame.
+  Eigen::Vector4d TruePlaneAtInfinity() const {
+    return H.inverse().transpose() * Eigen::Vector4d::UnitW();
+  }
+};
+
+// The seed of trial t (the formula quarch_benchmark has always used).
+inline uint64_t SyntheticTrialSeed(uint64_t seed, int views, double sigma, int trial) {
+  return seed * 1000003ULL + views * 10007ULL + static_cast<uint64_t>(sigma * 100) * 101ULL +
+         trial;
+}
+
+inline SyntheticProjectiveInstance MakeSyntheticProjectiveInstance(
+    int views, double sigma, uint64_t seed, int trial, double translation_perturbation = 0.1,
+    double transform_magnitude = 0.5) {
+  SyntheticProjectiveInstance inst;
+  SyntheticSceneOptions so;
+  so.num_views = views;
+  so.num_points = 500;
+  so.pixel_noise = sigma;
+  so.translation_perturbation = translation_perturbation;
+  so.seed = SyntheticTrialSeed(seed, views, sigma, trial);
+  inst.scene = GenerateSyntheticScene(so);
+  const SyntheticScene& scene = inst.scene;
+  std::mt19937_64 rng(so.seed + 777);
+  inst.H = RandomProjectiveTransform(&rng, transform_magnitude);
+  const Eigen::Matrix4d Hinv = inst.H.inverse();
+  ProjectiveReconstruction& rec = inst.rec;
+  rec.width = scene.width;
+  rec.height = scene.height;
+  for (int i = 0; i < views; ++i) {
+    ProjectiveView v;
+    v.P = scene.P(i) * Hinv;
+    rec.views.push_back(v);
+  }
+  for (const auto& X : scene.points) rec.points.push_back(inst.H * X.homogeneous());
+  for (const auto& o : scene.observations) {
+    ProjectiveObservation po;
+    po.view = o.view;
+    po.point = o.point;
+    po.xy = o.xy;
+    rec.observations.push_back(po);
+  }
+  ProjectiveBundleAdjustmentOptions ba;
+  ba.loss = ProjectiveBundleAdjustmentOptions::Loss::kTrivial;
+  ba.outlier_threshold_px = 0;  // keep every point: indices stay the truth's
+  ba.num_threads = 1;
+  ProjectiveBundleAdjustmentSummary bs;
+  if (sigma > 0 && !ProjectiveBundleAdjust(ba, &rec, &bs)) return inst;
+  inst.ok = rec.num_points() == scene.num_points();
+  return inst;
+}
+
+}  // namespace quarch
