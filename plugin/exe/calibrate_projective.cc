@@ -262,7 +262,7 @@ int RunCalibrateProjective(int argc, char** argv) {
                            &options.normalize_image_coordinates,
                            "normalise image coordinates by the image size first (1/0)");
   if (!manager.Parse(argc, argv)) return manager.exit_code();
-  try {
+  return RunCommandBody([&] {
     const SelfCalibrationResult result = RunCalibrateProjectiveImpl(options, std::cout);
     if (!result.success()) {
       std::cerr << "ERROR: self-calibration failed: "
@@ -270,11 +270,8 @@ int RunCalibrateProjective(int argc, char** argv) {
                 << std::endl;
       return EXIT_FAILURE;
     }
-  } catch (const InputError& e) {
-    std::cerr << "ERROR: " << e.what() << std::endl;
-    return EXIT_FAILURE;
-  }
-  return EXIT_SUCCESS;
+    return EXIT_SUCCESS;
+  });
 }
 
 }  // namespace quarch

@@ -138,13 +138,10 @@ int RunDatabaseInfo(int argc, char** argv) {
   manager.AddDefaultOption("check_integrity", &options.check_integrity,
                            "run SQLite's quick_check over every page (1/0)");
   if (!manager.Parse(argc, argv)) return manager.exit_code();
-  try {
+  return RunCommandBody([&] {
     RunDatabaseInfoImpl(options, std::cout);
-  } catch (const InputError& e) {
-    std::cerr << "ERROR: " << e.what() << std::endl;
-    return EXIT_FAILURE;
-  }
-  return EXIT_SUCCESS;
+    return EXIT_SUCCESS;
+  });
 }
 
 }  // namespace quarch

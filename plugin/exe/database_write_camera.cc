@@ -78,13 +78,10 @@ int RunDatabaseWriteCamera(int argc, char** argv) {
                            "mark the focal length as known (1/0)");
   manager.AddDefaultOption("backup", &options.backup, "copy the database to <db>.bak first (1/0)");
   if (!manager.Parse(argc, argv)) return manager.exit_code();
-  try {
+  return RunCommandBody([&] {
     RunDatabaseWriteCameraImpl(options, std::cout);
-  } catch (const InputError& e) {
-    std::cerr << "ERROR: " << e.what() << std::endl;
-    return EXIT_FAILURE;
-  }
-  return EXIT_SUCCESS;
+    return EXIT_SUCCESS;
+  });
 }
 
 }  // namespace quarch

@@ -43,18 +43,15 @@ int RunModelConverter(int argc, char** argv) {
                             "output model directory (created if missing)");
   manager.AddRequiredOption("output_type", &options.output_type, "BIN or TXT");
   if (!manager.Parse(argc, argv)) return manager.exit_code();
-  try {
+  return RunCommandBody([&] {
     const ModelConverterSummary s = RunModelConverterImpl(options);
     std::cout << "Converted " << s.input_format << " model " << options.input_path << " to "
               << ModelFormatName(ModelFormatFromName(options.output_type)) << " "
               << options.output_path << ": " << s.num_cameras << " cameras, " << s.num_images
               << " images, " << s.num_points3D << " points3D, " << s.num_observations
               << " observations" << std::endl;
-  } catch (const InputError& e) {
-    std::cerr << "ERROR: " << e.what() << std::endl;
-    return EXIT_FAILURE;
-  }
-  return EXIT_SUCCESS;
+    return EXIT_SUCCESS;
+  });
 }
 
 }  // namespace quarch

@@ -77,14 +77,11 @@ int RunProjectiveBundleAdjuster(int argc, char** argv) {
   manager.AddRequiredOption("output_path", &options.output_path, "refined JSON to write");
   AddProjectiveBundleAdjustmentOptions(&manager, &ba);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
-  try {
+  return RunCommandBody([&] {
     if (!options.Check()) throw InputError("invalid options (see quarch projective_bundle_adjuster -h)");
     RunProjectiveBundleAdjusterImpl(options, std::cout);
-  } catch (const InputError& e) {
-    std::cerr << "ERROR: " << e.what() << std::endl;
-    return EXIT_FAILURE;
-  }
-  return EXIT_SUCCESS;
+    return EXIT_SUCCESS;
+  });
 }
 
 }  // namespace quarch

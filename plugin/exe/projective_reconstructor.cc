@@ -156,14 +156,11 @@ int RunProjectiveReconstructor(int argc, char** argv) {
                            "factorization)");
   AddProjectiveBundleAdjustmentOptions(&manager, &ba);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
-  try {
+  return RunCommandBody([&] {
     if (!options.Check()) throw InputError("invalid options (see quarch projective_reconstructor -h)");
     RunProjectiveReconstructorImpl(options, std::cout);
-  } catch (const InputError& e) {
-    std::cerr << "ERROR: " << e.what() << std::endl;
-    return EXIT_FAILURE;
-  }
-  return EXIT_SUCCESS;
+    return EXIT_SUCCESS;
+  });
 }
 
 }  // namespace quarch

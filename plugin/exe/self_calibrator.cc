@@ -557,13 +557,10 @@ int RunSelfCalibrator(int argc, char** argv) {
                            &options.metric_ba.refine_principal_point,
                            "refine cx, cy in the metric BA (1/0)");
   if (!manager.Parse(argc, argv)) return manager.exit_code();
-  try {
+  return RunCommandBody([&] {
     RunSelfCalibratorImpl(options, std::cerr);
-  } catch (const InputError& e) {
-    std::cerr << "ERROR: " << e.what() << std::endl;
-    return EXIT_FAILURE;
-  }
-  return EXIT_SUCCESS;
+    return EXIT_SUCCESS;
+  });
 }
 
 }  // namespace quarch

@@ -4,6 +4,8 @@
 #include <iostream>
 #include <sstream>
 
+#include "calib/util/check.h"
+
 namespace po = boost::program_options;
 
 namespace quarch {
@@ -68,6 +70,15 @@ std::vector<std::pair<std::string, std::string>> OptionManager::Values() const {
     }
   }
   return values;
+}
+
+int RunCommandBody(const std::function<int()>& body) {
+  try {
+    return body();
+  } catch (const InputError& e) {
+    std::cerr << "ERROR: " << e.what() << std::endl;
+    return EXIT_FAILURE;
+  }
 }
 
 }  // namespace quarch

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <boost/program_options.hpp>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -51,5 +52,11 @@ class OptionManager {
   boost::program_options::variables_map vmap_;
   int exit_code_ = 0;
 };
+
+// Runs the body of a command after Parse: a quarch::InputError (bad user
+// input: a missing file, a corrupt database, too few views) is printed as one
+// line "ERROR: <message>" on stderr and gives EXIT_FAILURE; other exceptions
+// (programmer errors) propagate to main. The body returns the exit code.
+int RunCommandBody(const std::function<int()>& body);
 
 }  // namespace quarch
