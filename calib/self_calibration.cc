@@ -262,23 +262,11 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     // QUARCH set at 4-5 views. Starts spread inside it: the (19) plane (x = 0),
     // the (17) plane, the QUARC plane (when inside), and the points half-way
     // from x = 0 to the boundary along +-e1, +-e2, +-e3 (the boundary by
-    // bisection on the smallest LMI eigenvalue; no SDP). The constrained LM
-    // (22) runs from each; kept: the lowest cost whose DIAC is positive
-    // definite (else the lowest cost).
+    // bisection on the smallest LMI eigenvalue; no SDP), without duplicates.
+    // The constrained LM (22) runs from each; kept: the lowest cost whose
+    // DIAC is positive definite (else the lowest cost).
     std::vector<Eigen::Vector3d> starts = {Eigen::Vector3d::Zero()};
     const Eigen::Matrix4d HQinvT = HQ.inverse().transpose();
-    auto add_plane = [&](const Eigen::Vector4d& pi) {
-      const Eigen::Vector4d q = sQ * HQinvT * pi;
-      if (!(std::abs(q(3)) > 1e-12 * q.norm())) return;
-      const Eigen::Vector3d xs = q.head<3>() / q(3);
-      if (xs.allFinite() && MinLmiEigenvalue(lmis, Eigen::Vector4d(xs(0), xs(1), xs(2), 1.0)) >=
-                                -options.constrained_lm.initial_lmi_tolerance)
-        starts.push_back(xs);
-    };
-    const QuarchPlaneResult mm = SolveQuarchMaxMarginSdp(Pc, pairs, quarch_plane_options);
-    if (mm.success()) add_plane(mm.plane);
-    const QuarcResult qc = SolveQuarcLp(Pc, {});
-    if (qc.success()) add_plane(qc.plane);
     auto inside = [&](const Eigen::Vector3d& v) {
       return MinLmiEigenvalue(lmis, Eigen::Vector4d(v(0), v(1), v(2), 1.0)) > 0 &&
              cost.Cost(v) == cost.Cost(v);
@@ -298,14 +286,40 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       }
       return lo;
     };
+    std::vector<Eigen::Vector3d> axis_starts;
+    double set_size = 0.0;  // the largest distance to the boundary along an axis
     for (int axis = 0; axis < 3; ++axis) {
       for (int sgn = -1; sgn <= 1; sgn += 2) {
         Eigen::Vector3d dir = Eigen::Vector3d::Zero();
         dir(axis) = sgn;
         const double lo = distance_to_boundary(dir);
-        if (lo > 0) starts.push_back(0.5 * lo * dir);
+        set_size = std::max(set_size, lo);
+        if (lo > 0) axis_starts.push_back(0.5 * lo * dir);
       }
     }
+    // A constrained start within 1e-6 of the set's size of an earlier one is
+    // skipped (the (17) and QUARC planes often coincide with each other or
+    // with the (19) plane: the same run twice).
+    const double duplicate_tolerance = 1e-6 * std::max(set_size, 1e-12);
+    auto add_start = [&](const Eigen::Vector3d& xs) {
+      for (const auto& s0 : starts) {
+        if ((xs - s0).norm() <= duplicate_tolerance) return;
+      }
+      starts.push_back(xs);
+    };
+    auto add_plane = [&](const Eigen::Vector4d& pi) {
+      const Eigen::Vector4d q = sQ * HQinvT * pi;
+      if (!(std::abs(q(3)) > 1e-12 * q.norm())) return;
+      const Eigen::Vector3d xs = q.head<3>() / q(3);
+      if (xs.allFinite() && MinLmiEigenvalue(lmis, Eigen::Vector4d(xs(0), xs(1), xs(2), 1.0)) >=
+                                -options.constrained_lm.initial_lmi_tolerance)
+        add_start(xs);
+    };
+    const QuarchPlaneResult mm = SolveQuarchMaxMarginSdp(Pc, pairs, quarch_plane_options);
+    if (mm.success()) add_plane(mm.plane);
+    const QuarcResult qc = SolveQuarcLp(Pc, {});
+    if (qc.success()) add_plane(qc.plane);
+    for (const auto& xs : axis_starts) add_start(xs);
     // Cheap extra starts (multistart_diagonal_starts): half-way to the
     // boundary along the 8 diagonals (+-1, +-1, +-1), run by the unconstrained
     // LM (~1/7 of a constrained run); a result is a candidate only if it is a

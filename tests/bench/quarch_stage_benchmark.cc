@@ -13,7 +13,8 @@
 // speedups (SDPA time / bundled time), by wall time and by CPU time (SDPA 7
 // runs its Schur complement in a worker thread it waits for, so on a loaded
 // machine its wall time includes scheduling latency: the CPU ratio is the
-// steadier one; both are printed), status agreement and the largest relative difference of K
+// steadier one; both are printed; sdp_spd: wall-time speedup of the stages
+// that solve SDPs, quarch_plane + affine), status agreement and the largest relative difference of K
 // (||K_sdpa - K_bundled||_F / ||K_bundled||_F, over the instances where both
 // succeed); then one final JSON line.
 //
@@ -107,16 +108,16 @@ int Run(int argc, char** argv) {
   std::printf("QUARCH*M whole stage, bundled SDP solver vs SDPA swapped in; noise %.2f px, "
               "%d trials per row\n",
               sigma, trials);
-  std::printf("%-7s %5s %4s %9s %9s %9s %9s %9s %9s %6s %8s %8s %8s %8s %10s\n", "solver",
+  std::printf("%-7s %5s %4s %9s %9s %9s %9s %9s %9s %6s %8s %8s %8s %8s %8s %10s\n", "solver",
               "views", "n", "sign_s", "plane_s", "affine_s", "metric_s", "total_s", "cpu_s", "SDPs",
-              "speedup", "cpu_spd", "success", "agree", "max_dK");
+              "speedup", "cpu_spd", "sdp_spd", "success", "agree", "max_dK");
   std::ostringstream json;
   json << "{\"noise\": " << sigma << ", \"trials\": " << trials << ", \"rows\": [";
   double overall_max_dk = 0.0;
   for (size_t vi = 0; vi < views.size(); ++vi) {
     const int nv = views[vi];
     Timings ours, ref;
-    std::vector<double> speedup, cpu_speedup;
+    std::vector<double> speedup, cpu_speedup, sdp_stage_speedup;
     int n = 0, ours_ok = 0, ref_ok = 0, agree = 0;
     double max_dk = 0.0;
     for (int t = 0; t < trials; ++t) {
@@ -137,6 +138,15 @@ int Run(int argc, char** argv) {
       }
       speedup.push_back(b.total_seconds / std::max(a.total_seconds, 1e-9));
       cpu_speedup.push_back(ref.cpu.back() / std::max(ours.cpu.back(), 1e-9));
+      // The stages that solve SDPs (quarch_plane, affine), wall time.
+      auto sdp_stages = [](const SelfCalibrationResult& r) {
+        double sec = 0.0;
+        for (const auto& st : r.stages) {
+          if (st.name == "quarch_plane" || st.name == "affine") sec += st.seconds;
+        }
+        return sec;
+      };
+      sdp_stage_speedup.push_back(sdp_stages(b) / std::max(sdp_stages(a), 1e-9));
       ours_ok += a.success();
       ref_ok += b.success();
       agree += a.status == b.status;
@@ -153,10 +163,10 @@ int Run(int argc, char** argv) {
       }
       std::printf(" %9.5f %9.5f %6.1f", Median(tm.total), Median(tm.cpu), Median(tm.sdp_count));
       if (with_ratio) {
-        std::printf(" %8.1f %8.1f %5d/%-3d %4d/%-3d %10.2e\n", Median(speedup), Median(cpu_speedup),
-                    ok, n, agree, n, max_dk);
+        std::printf(" %8.1f %8.1f %8.1f %5d/%-3d %4d/%-3d %10.2e\n", Median(speedup),
+                    Median(cpu_speedup), Median(sdp_stage_speedup), ok, n, agree, n, max_dk);
       } else {
-        std::printf(" %8s %8s %5d/%-3d\n", "", "", ok, n);
+        std::printf(" %8s %8s %8s %5d/%-3d\n", "", "", "", ok, n);
       }
     };
     print("bundled", ours, ours_ok, false);
@@ -181,6 +191,7 @@ int Run(int argc, char** argv) {
          << ", \"median_speedup\": " << Median(speedup)
          << ", \"speedup_of_medians\": " << Median(ref.total) / Median(ours.total)
          << ", \"median_cpu_speedup\": " << Median(cpu_speedup)
+         << ", \"median_sdp_stages_speedup\": " << Median(sdp_stage_speedup)
          << ", \"median_sdps\": " << Median(ours.sdp_count)
          << ", \"success_bundled\": " << ours_ok << ", \"success_sdpa\": " << ref_ok
          << ", \"status_agree\": " << agree << ", \"max_rel_K_diff\": " << max_dk << "}";
