@@ -127,7 +127,9 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
     point_obs[r->observations[k].point].push_back(static_cast<int>(k));
     view_obs[r->observations[k].view].push_back(static_cast<int>(k));
   }
-  std::vector<char> tried(n, 0);
+  // Known points a view saw when its resection last failed (-1: not tried): a
+  // failed view is tried again once more of its points are known.
+  std::vector<int> tried_with(n, -1);
   auto triangulate = [&](int j) {
     std::vector<int> obs;
     for (int k : point_obs[j]) {
@@ -171,16 +173,17 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
   while (true) {
     int best = -1, best_count = 0;
     for (int i = 0; i < n; ++i) {
-      if (registered[i] || tried[i]) continue;
+      if (registered[i]) continue;
       int count = 0;
       for (int k : view_obs[i]) count += known[r->observations[k].point];
+      if (count <= tried_with[i]) continue;
       if (count > best_count) {
         best = i;
         best_count = count;
       }
     }
     if (best < 0 || best_count < options.min_num_inliers) break;
-    tried[best] = 1;
+    tried_with[best] = best_count;
     // OpenCV's PnP has absolute tolerances: the points are centred and
     // scaled to unit RMS distance first (X = s X' + c, so t = s t' - R c).
     std::vector<Eigen::Vector3d> Xs;
@@ -209,10 +212,7 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
                                        options.ransac_iterations,
                                        static_cast<float>(options.max_reprojection_error_px),
                                        0.999, inliers, cv::SOLVEPNP_ITERATIVE);
-    if (!ok || inliers.rows < options.min_num_inliers) {
-      summary.failed_views.push_back(best);
-      continue;
-    }
+    if (!ok || inliers.rows < options.min_num_inliers) continue;
     cv::Mat Rcv;
     cv::Rodrigues(rvec, Rcv);
     Eigen::Matrix3d R;

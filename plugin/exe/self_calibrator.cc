@@ -376,13 +376,24 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
         calibration.K, view_K, reg_options, input.width, input.height, &metric, &K_ba_start);
     if (!reg.seed_bundle_adjustment.empty()) log << "seed views: " << reg.seed_bundle_adjustment << "\n";
     log << "registration: " << reg.message << "\n";
+    // The report names the views by their indices before any is dropped.
+    auto names = [&](const std::vector<int>& views) {
+      nlohmann::json j = nlohmann::json::array();
+      for (int v : views) j.push_back(metric.views[v].name);
+      return j;
+    };
     // New views that could not be resected have no pose: drop them.
     std::vector<int> dropped;
     for (int v : reg.failed_views) {
       if (v >= num_projective_views) dropped.push_back(v);
     }
-    nlohmann::json dropped_names = nlohmann::json::array();
-    for (int v : dropped) dropped_names.push_back(metric.views[v].name);
+    report["metric_registration"] = {{"num_seed_views", reg.num_seed_views},
+                                     {"resected_views", names(reg.resected_views)},
+                                     {"kept_as_decomposed", names(reg.failed_views)},
+                                     {"num_points_triangulated", reg.num_points_triangulated},
+                                     {"num_projective_views", num_projective_views},
+                                     {"not_registered", names(dropped)},
+                                     {"message", reg.message}};
     if (!dropped.empty()) {
       std::vector<int> new_index(metric.num_views(), -1);
       std::vector<MetricView> views;
@@ -402,18 +413,6 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       log << "registration: " << dropped.size()
           << " image(s) the projective front end left out could not be resected either\n";
     }
-    auto names = [&](const std::vector<int>& views) {
-      nlohmann::json j = nlohmann::json::array();
-      for (int v : views) j.push_back(metric.views[v].name);
-      return j;
-    };
-    report["metric_registration"] = {{"num_seed_views", reg.num_seed_views},
-                                     {"resected_views", names(reg.resected_views)},
-                                     {"kept_as_decomposed", names(reg.failed_views)},
-                                     {"num_points_triangulated", reg.num_points_triangulated},
-                                     {"num_projective_views", num_projective_views},
-                                     {"not_registered", dropped_names},
-                                     {"message", reg.message}};
   }
   MetricBundleAdjustmentSummary ba_summary;
   const bool ba_ok = MetricBundleAdjust(ba, K_ba_start, input.width, input.height, &metric,

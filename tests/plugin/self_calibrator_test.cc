@@ -138,6 +138,37 @@ TEST_F(SelfCalibratorTest, RetryOnWindowsKeepsTheBestSupportedK) {
   EXPECT_EQ(plain.report["self_calibration_agreeing_views"].get<int>(), 10);
 }
 
+// An image that shares only a few matches with the others: whether it is
+// registered (projectively, or by PnP after the upgrade) or left out (12
+// matches: below the front end's minimum of 15), the stage finishes, and the
+// model and the report account for every image.
+TEST_F(SelfCalibratorTest, WeaklyConnectedImageIsRegisteredOrNamed) {
+  for (int kept : {12, 24}) {
+    SyntheticScene scene = Scene(8, 0.5, 41);
+    std::vector<SyntheticObservation> observations;
+    int in_last = 0;
+    for (const auto& o : scene.observations) {
+      if (o.view == 7 && in_last++ >= kept) continue;
+      observations.push_back(o);
+    }
+    scene.observations = observations;
+    const fs::path db = Database(scene, "weak" + std::to_string(kept) + ".db");
+    const fs::path out = dir_ / ("model" + std::to_string(kept));
+    const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
+                                      " --output_path " + out.string());
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const SparseModel model = ReadSparseModel(out.string());
+    const nlohmann::json report = ReadJsonFile((out / "report.json").string());
+    size_t not_registered = 0, left_out = 0;
+    if (report.contains("metric_registration")) {
+      not_registered = report["metric_registration"]["not_registered"].size();
+    }
+    left_out = report["projective"]["left_out_images"].size();
+    EXPECT_EQ(model.images.size() + not_registered + left_out, 8u) << kept << "\n" << r.output;
+    EXPECT_GE(model.images.size(), 7u);
+  }
+}
+
 TEST_F(SelfCalibratorTest, TooFewViewsLeaveTheDatabaseUntouched) {
   const fs::path db = Database(Scene(2, 0.0, 32), "two.db");
   const std::string bytes = FileBytes(db);
