@@ -2,22 +2,19 @@
 
 strecha entry-P10 (10 views, sideways motion) and castle-P19 (19 views around
 a courtyard of walls: the plane-dominated case whose projective reconstruction
-drifts, which needs the self_calibrator's retry on the first views and the PnP
+drifts, which needs the self_calibrator's retry on windows of views and the PnP
 re-registration) are matched by COLMAP 3.8 at SiftExtraction.max_image_size 768
-(CPU; about a minute each on 2 cores) and calibrated by `quarch
-self_calibrator`. Asserted: every image registered, the principal point
-within 1 % of the width and the focal lengths within a per-sequence tolerance
-with margin over what was measured here (768 px, this test's COLMAP run):
-entry-P10 within 1 % (measured 0.5 %); castle-P19 within 2.5 % (measured: fx
-0.2 %, fy 1.5-1.7 % high: 1403-1406 vs 1382.1 over two COLMAP runs, the metric BA converged;
-colmap mapper on the same database, one focal, 0.4 % but its principal point
-stays at the centre, 16 px off). At full resolution (scripts/eval_real.py)
-castle-P19 reaches df 2.4 px, duv 2.7 px.
-Opt-in (QUARCH_REAL_SEQUENCE_TESTS=1): COLMAP's matching is not reproducible
-between runs, and on one entry-P10 database in four runs at 768 px the stage
-failed (no positive-definite DIAC from all views, and the retry on the first
-views gave an implausible K, which is discarded); until that is fixed the test
-would make CI flaky. scripts/eval_real.py is the measurement.
+(CPU; one to three minutes each on 2 cores) and calibrated by `quarch
+self_calibrator`. COLMAP's matching differs between runs (even with the same
+options), so the tolerances carry margin over what was measured here on fresh
+databases (session 3: 6 entry-P10 and 6 castle-P19 databases at 768 px, all
+calibrated, every image registered): entry-P10 focal within 1.5 % (measured:
+at most 0.71 %, fy 1372.2 vs 1382.1), castle-P19 within 2.5 % (measured: at
+most 0.9 %, fy 1394.6; 1.7 % in session 2), the principal point within 1 % of
+the width (measured: at most 0.4 %), and every image registered. Before session 3, one entry-P10 database in four failed (no
+positive-definite DIAC from all views, an implausible K from the first
+window); the retry on windows of the registration order calibrates it. At
+full resolution (scripts/eval_real.py) both reach df and duv of 2-4 px.
 Environment: QUARCH_BUILD_DIR (default <repo>/build), QUARCH_SHARED_DIR
 (default <repo>/../shared).
 """
@@ -38,7 +35,7 @@ SHARED = Path(os.environ.get("QUARCH_SHARED_DIR", ROOT.parent / "shared"))
 COLMAP = shutil.which("colmap")
 ENV = dict(os.environ, QT_QPA_PLATFORM="offscreen")
 # sequence -> focal tolerance (relative)
-SEQUENCES = {"strecha-entry-P10": 0.01, "strecha-castle-P19": 0.025}
+SEQUENCES = {"strecha-entry-P10": 0.015, "strecha-castle-P19": 0.025}
 
 
 def run(cmd, timeout):
@@ -48,8 +45,6 @@ def run(cmd, timeout):
     return r
 
 
-@pytest.mark.skipif(os.environ.get("QUARCH_REAL_SEQUENCE_TESTS") != "1",
-                    reason="opt-in: QUARCH_REAL_SEQUENCE_TESTS=1 (flaky, see the docstring)")
 @pytest.mark.skipif(COLMAP is None, reason="needs colmap 3.8")
 @pytest.mark.parametrize("sequence", sorted(SEQUENCES))
 def test_self_calibrator_on_real_sequence(sequence, tmp_path):
