@@ -263,8 +263,10 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     // the (17) plane, the QUARC plane (when inside), and the points half-way
     // from x = 0 to the boundary along +-e1, +-e2, +-e3 (the boundary by
     // bisection on the smallest LMI eigenvalue; no SDP), without duplicates.
-    // The constrained LM (22) runs from each; kept: the lowest cost whose
-    // DIAC is positive definite (else the lowest cost).
+    // The constrained LM (22) runs from each (from all but x = 0 only when
+    // the unconstrained LM leaves the set, multistart_unconstrained_first);
+    // kept: the lowest cost whose DIAC is positive definite (else the lowest
+    // cost).
     std::vector<Eigen::Vector3d> starts = {Eigen::Vector3d::Zero()};
     const Eigen::Matrix4d HQinvT = HQ.inverse().transpose();
     auto inside = [&](const Eigen::Vector3d& v) {
@@ -345,27 +347,43 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     int best_rank = -1;
     int total_sdps = 0, runs = 0;
     ConstrainedLmSummary best_s;
+    // The unconstrained LM from xs: true (and *s filled, *xs moved) if it
+    // converges inside the QUARCH set. Such a point is an interior stationary
+    // point, i.e. a KKT point of the constrained problem too.
+    auto unconstrained_inside = [&](Eigen::Vector3d* xs, ConstrainedLmSummary* s) {
+      Eigen::VectorXd xv = *xs;
+      const LevenbergMarquardtSummary u = MinimizeLevenbergMarquardt(
+          [&cost](const Eigen::VectorXd& v, Eigen::VectorXd* r, Eigen::MatrixXd* J) {
+            return cost.Evaluate(v, r, J);
+          },
+          &xv, options.lm);
+      const Eigen::Vector3d xu = xv;
+      const double eig = MinLmiEigenvalue(lmis, Eigen::Vector4d(xu(0), xu(1), xu(2), 1.0));
+      if (!u.converged() || !(eig >= 0)) return false;
+      *xs = xu;
+      s->min_lmi_eigenvalue = eig;
+      s->termination_type = u.termination_type;
+      s->iterations = 0;
+      s->initial_cost = u.initial_cost;
+      s->final_cost = u.final_cost;
+      s->message = u.message;
+      return true;
+    };
     for (int k = 0; k < static_cast<int>(starts.size()); ++k) {
       Eigen::Vector3d xs = starts[k];
       ConstrainedLmSummary s;
       if (k < num_constrained_starts) {
-        s = MinimizeConstrainedLm(cost, lmis, &xs, constrained_lm_options);
-        total_sdps += s.iterations;
-      } else {
-        Eigen::VectorXd xv = xs;
-        const LevenbergMarquardtSummary u = MinimizeLevenbergMarquardt(
-            [&cost](const Eigen::VectorXd& v, Eigen::VectorXd* r, Eigen::MatrixXd* J) {
-              return cost.Evaluate(v, r, J);
-            },
-            &xv, options.lm);
-        xs = xv;
-        s.min_lmi_eigenvalue = MinLmiEigenvalue(lmis, Eigen::Vector4d(xs(0), xs(1), xs(2), 1.0));
-        if (!u.converged() || !(s.min_lmi_eigenvalue >= 0)) continue;
-        s.termination_type = u.termination_type;
-        s.iterations = 0;
-        s.initial_cost = u.initial_cost;
-        s.final_cost = u.final_cost;
-        s.message = u.message;
+        // multistart_unconstrained_first: the starts other than x = 0 try the
+        // (~7x cheaper) unconstrained LM first and run the constrained LM
+        // only if it leaves the set or does not converge.
+        if (k == 0 || !options.multistart_unconstrained_first ||
+            !unconstrained_inside(&xs, &s)) {
+          xs = starts[k];
+          s = MinimizeConstrainedLm(cost, lmis, &xs, constrained_lm_options);
+          total_sdps += s.iterations;
+        }
+      } else if (!unconstrained_inside(&xs, &s)) {
+        continue;
       }
       ++runs;
       if (s.termination_type == TerminationType::kFailure && s.iterations == 0) continue;

@@ -44,7 +44,8 @@ enum class SelfCalibrationMethod {
   kQuarchStarM,  // QUARCH SDP plane, then constrained LM (22) on (18)
   // Beyond the paper: constrained LM (22) from several starts spread inside
   // the QUARCH set ((19), (17), QUARC planes, half-way to the boundary along
-  // the axes); the lowest cost whose DIAC is positive definite is kept.
+  // the axes; the unconstrained LM first where its minimum stays inside);
+  // the lowest cost whose DIAC is positive definite is kept.
   kQuarchMultistart,
 };
 
@@ -60,8 +61,9 @@ enum class QuarchPlaneSdp {
 
 struct SelfCalibrationOptions {
   // Default: quarch_multistart (beyond the paper; same minimum as LM from the
-  // true plane in 97-100% of the synthetic trials at 4-6 views, 0-2 px, at
-  // ~8-9x the time of one QUARCH*M run; see quarch_benchmark).
+  // true plane in 96-100% of 100 synthetic trials per cell at 4-5 views,
+  // 0-2 px (the 96% is 4 views at 1.5 px), at a median ~2-3x the time of one
+  // QUARCH*M run; see quarch_benchmark).
   SelfCalibrationMethod method = SelfCalibrationMethod::kQuarchMultistart;
   // Orientation prior for the QUARCH LMIs: pairs (i, j, under|over 120 deg).
   // Empty: consecutive views under 120 degrees (the paper's default).
@@ -92,6 +94,12 @@ struct SelfCalibrationOptions {
   // quarch_multistart: also 8 diagonal starts run by the unconstrained LM
   // (kept only if they converge inside the QUARCH set).
   bool multistart_diagonal_starts = true;  // default true
+  // quarch_multistart: the constrained starts other than the initial plane
+  // first run the unconstrained LM; its result is kept if it converges inside
+  // the QUARCH set (an interior minimum is a minimum of the constrained
+  // problem), else the constrained LM runs from the start. false: the
+  // constrained LM from every such start.
+  bool multistart_unconstrained_first = true;  // default true
   // quarch_multistart: when no minimum gives a plausible K, fall back to the
   // plane of the linear DAQ with weak priors if its K is plausible
   // (linear_daq.h; reported in the result).
