@@ -26,8 +26,11 @@
 //
 //   build/bin/sdp_benchmark [--instances N] [--class quarch19,lm22,daq]
 //                           [--sdpa_epsilon E] [--ours_only] [--repeat R]
-// (default N = 40 per row; --ours_only --repeat R solves each instance R
-// times with our solver only, for profiling.)
+// (default N = 40 per row, R = 3.) Each solver solves each instance R times
+// in a row and its time for the instance is the median of those R (both
+// sides alike: a single cold solve right after the other solver ran measures
+// mostly cache misses, ~2x on our side for the 4-view problems). The table
+// shows medians over the instances. --ours_only skips SDPA (profiling).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -67,7 +70,7 @@ struct Row {
 
 int Main(int argc, char** argv) {
   int instances = 40;
-  int repeat = 1;
+  int repeat = 3;
   bool ours_only = false;
   std::string classes = "quarch19,lm22,daq";
   sdp_test::ReferenceOptions ref_options;
@@ -103,23 +106,37 @@ int Main(int argc, char** argv) {
     for (int t = 0; t < instances; ++t) {
       const SdpModel model = make(rng, views, t);
       const SdpModel lin = LinearizeLogDet(model);
-      const double cpu0 = sdp_test::ProcessCpuMs();
-      Timer timer;
-      SdpResult ours = SolveSdp(model);
-      for (int r = 1; r < repeat; ++r) ours = SolveSdp(model);
-      const double t_ours = 1e3 * timer.ElapsedSeconds() / repeat;
-      const double cpu_ours = (sdp_test::ProcessCpuMs() - cpu0) / repeat;
+      // Each solver solves the instance `repeat` times in a row; its time is
+      // the median of those solves (both sides alike).
+      SdpResult ours;
+      std::vector<double> wall_r, cpu_r;
+      for (int r = 0; r < repeat; ++r) {
+        const double cpu0 = sdp_test::ProcessCpuMs();
+        Timer timer;
+        ours = SolveSdp(model);
+        wall_r.push_back(1e3 * timer.ElapsedSeconds());
+        cpu_r.push_back(sdp_test::ProcessCpuMs() - cpu0);
+      }
+      const double t_ours = Median(wall_r), cpu_ours = Median(cpu_r);
       row.ours_ms.push_back(t_ours);
       row.ours_cpu_ms.push_back(cpu_ours);
       row.ours_iters.push_back(ours.iterations);
       if (ours.usable()) ++row.ours_ok;
       if (ours_only) continue;
-      const sdp_test::ReferenceResult ref = sdp_test::SolveWithSdpa(lin, ref_options);
-      row.ref_in_ms.push_back(ref.input_ms);
-      row.ref_ms.push_back(ref.solve_ms);
-      row.ref_cpu_ms.push_back(ref.solve_cpu_ms);
-      row.speedup.push_back(ref.solve_cpu_ms / std::max(cpu_ours, 1e-6));
-      row.speedup_wall.push_back(ref.solve_ms / std::max(t_ours, 1e-6));
+      sdp_test::ReferenceResult ref;
+      std::vector<double> ref_in_r, ref_wall_r, ref_cpu_r;
+      for (int r = 0; r < repeat; ++r) {
+        ref = sdp_test::SolveWithSdpa(lin, ref_options);
+        ref_in_r.push_back(ref.input_ms);
+        ref_wall_r.push_back(ref.solve_ms);
+        ref_cpu_r.push_back(ref.solve_cpu_ms);
+      }
+      const double ref_wall = Median(ref_wall_r), ref_cpu = Median(ref_cpu_r);
+      row.ref_in_ms.push_back(Median(ref_in_r));
+      row.ref_ms.push_back(ref_wall);
+      row.ref_cpu_ms.push_back(ref_cpu);
+      row.speedup.push_back(ref_cpu / std::max(cpu_ours, 1e-6));
+      row.speedup_wall.push_back(ref_wall / std::max(t_ours, 1e-6));
       pooled[cls].push_back(row.speedup.back());
       pooled_wall[cls].push_back(row.speedup_wall.back());
       if (ref.confident) {
