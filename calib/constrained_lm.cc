@@ -54,6 +54,10 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       options.scale_aware_mu ? std::max((J.transpose() * J).diagonal().maxCoeff(), 1e-300) : 1.0;
   double mu = options.mu * std::sqrt(f) * jtj_scale;
   int rejections = 0;
+  // The factor mu is raised by on a rejected step: rejection_factor, doubled
+  // after each further consecutive rejection (as Nielsen's nu), reset when a
+  // step is accepted.
+  double nu = options.rejection_factor;
   std::string why;
   while (true) {
     const Eigen::Vector3d g = J.transpose() * F;
@@ -173,10 +177,19 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       // end's output: 50 accepted steps, cost 2.23 -> 2.19). Where the
       // Gauss-Newton model predicts the decrease well (gain ratio rho), mu is
       // also lowered as in standard LM (Nielsen: mu *= max(1/3, 1 - (2 rho - 1)^3)).
+      // And where the model predicts the decrease poorly (rho < 1/4: an
+      // accepted but poor step), mu is not lowered (the paper's rule would
+      // lower it by ||F|| anyway): Nielsen's factor raises it (up to 2x).
+      // Without this, on a flat valley with ||F|| << 1 the paper's rule
+      // shrinks mu by ||F|| per accepted step faster than rejections raise
+      // it, and the method crawls with near Gauss-Newton steps of gain ratio
+      // ~0.05 (seen: 50 SDPs, cost 2% above the interior minimum).
       if (options.gain_ratio_update && predicted > 0) {
-        mu_next = std::min(mu_next, mu * std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3)));
+        const double nielsen = std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
+        mu_next = rho < 0.25 ? mu * nielsen : std::min(mu_next, mu * nielsen);
       }
       mu = mu_next;
+      nu = options.rejection_factor;
       if (small_change) {
         summary.termination_type = TerminationType::kConvergence;
         break;
@@ -185,8 +198,8 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       ++rejections;
       // Raise mu (from at least a small fraction of J'J, in case the paper's
       // rule has driven it to ~0).
-      mu = std::max(mu * options.rejection_factor,
-                    1e-8 * (J.transpose() * J).diagonal().maxCoeff());
+      mu = std::max(mu * nu, 1e-8 * (J.transpose() * J).diagonal().maxCoeff());
+      nu *= 2.0;
     }
   }
   summary.final_cost = f;

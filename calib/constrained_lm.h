@@ -21,7 +21,9 @@
 //  - mu: mu_0 = mu ||F(x_0)||, then mu_{k+1} = min(mu_k, mu_k ||F(x_{k+1})||)
 //    after an accepted step (the paper's rule, mu = 0.5), and (deviation,
 //    gain_ratio_update) mu_{k+1} <= mu_k max(1/3, 1 - (2 rho - 1)^3), rho the
-//    ratio of actual to Gauss-Newton-predicted decrease. Reason: the paper's
+//    ratio of actual to Gauss-Newton-predicted decrease; after an accepted
+//    step with rho < 1/4, mu is not lowered but multiplied by that factor
+//    (which then raises it, up to 2x). Reason: the paper's
 //    rule never lowers mu while ||F|| >= 1, and mu ||F|| has no relation to the
 //    scale of J'J (it depends on the cameras' frame); with J'J << mu every step
 //    is a tiny gradient step and the method stalls far from the minimum (a
@@ -31,7 +33,12 @@
 //    is taken relative to J'J: mu_0 = mu ||F(x_0)|| max diag(J_0'J_0), which
 //    is the paper's value when J'J = O(1) and invariant to a rescaling of x.
 //  - Acceptance: a step that does not lower the cost is rejected and mu_k is
-//    multiplied by rejection_factor.
+//    multiplied by nu = rejection_factor, nu doubling after each further
+//    consecutive rejection (reset on acceptance). (With the paper's rule
+//    alone, mu shrinks by ||F|| < 1 on every accepted step and a fixed factor
+//    on rejections cannot keep up: on a flat valley the method crawled with
+//    near Gauss-Newton steps of gain ratio ~0.05 and hit the iteration limit
+//    2% above an interior minimum the unconstrained LM reached.)
 //  - Feasibility: the SDP solution satisfies the LMIs up to the solver's
 //    tolerance; if the new plane violates them (smallest normalised eigenvalue
 //    < 0), it is first pulled towards x_0 by a small fraction (1e-8 .. 1e-1;
@@ -66,7 +73,7 @@ struct ConstrainedLmOptions {
   double parameter_tolerance = 1e-10; // default 1e-10 (||d|| vs ||x||)
   double gradient_tolerance = 1e-16;  // default 1e-16 (max |J'F|)
   double absolute_cost_tolerance = 1e-30;  // default 1e-30
-  double rejection_factor = 4.0;      // default 4: mu_k *= 4 on a rejected step
+  double rejection_factor = 4.0;      // default 4: mu_k *= 4, 8, 16, ... on rejected steps
   // Also lower mu by the gain ratio after an accepted step (a deviation from
   // the paper; see the header comment). false: the paper's rule only.
   bool gain_ratio_update = true;      // default true

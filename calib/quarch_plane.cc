@@ -132,12 +132,22 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
                                        const std::vector<OrientedPair>& pairs,
                                        const QuarchPlaneOptions& options) {
   THROW_CHECK(options.Check()) << "invalid QuarchPlaneOptions";
-  const std::vector<Matrix34d> P = NormalizeCamerasFrobenius(P_corrected);
+  std::vector<Matrix34d> P = P_corrected;
+  switch (options.log_det_camera_scale) {
+    case QuarchPlaneOptions::CameraScale::kFrobenius:
+      P = NormalizeCamerasFrobenius(P_corrected);
+      break;
+    case QuarchPlaneOptions::CameraScale::kCentre:
+      for (auto& Pi : P) Pi /= std::cbrt(AlgebraicNullSpace(Pi).norm());
+      break;
+    case QuarchPlaneOptions::CameraScale::kNone:
+      break;
+  }
   SdpModel model(4);  // Pi (0..3), then Z (3 variables)
   const AffineMatrix Z = model.AddSymmetricMatrixVariable(2);
   for (int k = 0; k < 4; ++k) model.AddBounds(k, -1.0, 1.0);
   std::set<int> covered;
-  std::vector<Lmi2> lmis = QuarchLmis(P, pairs, /*normalize=*/false);
+  std::vector<Lmi2> lmis = QuarchLmis(P, pairs, /*normalize=*/options.log_det_per_lmi_scale);
   // One common positive factor for all the LMIs (so that the largest entry
   // vector has unit norm): it scales the optimal Z by the same factor and
   // shifts log det Z by a constant, so the optimal plane is unchanged, but the

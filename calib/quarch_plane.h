@@ -57,6 +57,17 @@ struct QuarchPlaneOptions {
   // A plane is a QUARCH plane when its LMIs' smallest normalised eigenvalue
   // (MinLmiEigenvalue) is >= -lmi_tolerance and its centre margin > 0.
   double lmi_tolerance = 1e-9;  // default 1e-9
+  // SDP (19) only: how each camera is scaled before the LMIs are built
+  // ((19) is not invariant to the cameras' scales).
+  enum class CameraScale {
+    kFrobenius,  // unit Frobenius norm (default)
+    kCentre,     // unit ||N(P_i)|| (the centre's algebraic null vector)
+    kNone,       // as given
+  };
+  CameraScale log_det_camera_scale = CameraScale::kFrobenius;  // default kFrobenius
+  // SDP (19) only: each LMI scaled by its own largest entry vector norm (as
+  // QuarchLmis(normalize = true)) instead of one common factor.
+  bool log_det_per_lmi_scale = false;  // default false
   bool Check() const;
 };
 

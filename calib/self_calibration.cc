@@ -491,6 +491,9 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   }
   const Eigen::Vector4d plane_q(x(0), x(1), x(2), 1.0);
   result.min_lmi_eigenvalue_final = MinLmiEigenvalue(lmis, plane_q);
+  // The plane found, in the input frame (H' e4 = H_Q' H_A' e4 = H_Q' (x, 1));
+  // also reported when the DIAC fails below.
+  result.plane_at_infinity = NormalizedPlane(HQ.transpose() * plane_q, Pc[0]);
 
   // Stage 4: DIAC, K, metric upgrade.
   timer.Restart();

@@ -154,7 +154,8 @@ struct SelfCalibrationResult {
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
   double skew = 0.0;
   // Planes in the input frame (unit norm, positive on the sign-corrected
-  // centres): the plane at infinity found, and the initial QUARC/QUARCH plane.
+  // centres): the plane at infinity found (also set when the DIAC from it is
+  // not positive definite), and the initial QUARC/QUARCH plane.
   Eigen::Vector4d plane_at_infinity = Eigen::Vector4d::Zero();
   Eigen::Vector4d initial_plane = Eigen::Vector4d::Zero();
   // The upgrade: metric camera i ~ zeta_i P_i H^-1, metric point ~ H X.
