@@ -85,7 +85,10 @@ struct ConstrainedLmOptions {
   int max_backtracks = 60;            // default 60
   // x_0 may violate the LMIs by this much (normalised smallest eigenvalue); the
   // iterates then stay at or above x_0's smallest eigenvalue.
-  double initial_lmi_tolerance = 1e-9;  // default 1e-9
+  // (1e-8: the SDP (17) plane lies on the boundary within its solver's
+  // tolerance (relative gap 1e-7); its normalised eigenvalue depends on the
+  // frame, e.g. -1.7e-9 in the QUARCH frame built from unit-norm P~_1, Pi_Q.)
+  double initial_lmi_tolerance = 1e-8;  // default 1e-8
   SdpOptions sdp;
   // The solver of the step SDPs (see SdpSolverFunction in quarch_plane.h);
   // empty (default): the bundled SolveSdp.

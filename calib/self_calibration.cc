@@ -231,7 +231,12 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   // The QUARCH (or QUARC) frame: H_Q = [P~_1; Pi_Q'], so that Pi_Q -> e4. The
   // cameras are multiplied by sgn(det H_Q) so that the centres stay on the
   // positive side of e4 (N(P H^-1) = H N(P) / det H).
-  const Eigen::Matrix4d HQ = QuarchTransform(Pc[0], plane0);
+  // Built from the unit-Frobenius first camera and the unit plane, so that the
+  // chart x (and with it J and the damping of the constrained LM with the
+  // paper's absolute mu_0 = mu ||F||) does not depend on the arbitrary scales
+  // of the input cameras (e.g. a bundle adjustment's unit-norm cameras in
+  // pixels vs K [R | t] H^-1).
+  const Eigen::Matrix4d HQ = QuarchTransform(Pc[0] / Pc[0].norm(), plane0.normalized());
   const double detHQ = HQ.determinant();
   if (!(std::abs(detHQ) > 1e-14 * std::pow(HQ.norm(), 4))) {
     return finish(SelfCalibrationStatus::kDegenerate,

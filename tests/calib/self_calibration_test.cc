@@ -139,8 +139,9 @@ TEST(SelfCalibration, MaxMarginPlaneAndUserPairs) {
         << r.message;
     if (!r.success()) continue;
     // The (17) plane can lie on the boundary of the LMIs (within the solver's
-    // tolerance); the iterates never go below its smallest eigenvalue.
-    EXPECT_GE(r.min_lmi_eigenvalue_initial, -1e-9);
+    // tolerance; ConstrainedLmOptions::initial_lmi_tolerance); the iterates
+    // never go below its smallest eigenvalue.
+    EXPECT_GE(r.min_lmi_eigenvalue_initial, -so.constrained_lm.initial_lmi_tolerance);
     EXPECT_GE(r.min_lmi_eigenvalue_iterates, std::min(0.0, r.min_lmi_eigenvalue_initial));
     if (PlaneError(r.plane_at_infinity, ps.plane_at_infinity) < 1e-7) {
       ++reached;
@@ -282,8 +283,11 @@ TEST(SelfCalibration, ConstrainedLmDoesNotStallInTheFrontEndFrame) {
     EXPECT_LT(r.iterations, 20) << r.message;
     EXPECT_LT((r.K - ps.scene.K).norm() / ps.scene.K.norm(), 1e-6) << r.K;
     EXPECT_GE(r.min_lmi_eigenvalue_iterates, 0.0);
-    // The paper's mu rule alone: it stalls (iteration limit) and that is
-    // reported as a failure, never as SUCCESS with a wrong K.
+    // The paper's mu rule alone (mu_0 = 0.5 ||F||, no gain ratio): it used to
+    // stall here (iteration limit) because the QUARCH frame's chart x had the
+    // scale of the unit-norm pixel cameras; with H_Q built from the
+    // unit-Frobenius P~_1 and the unit plane it converges too. A stall would
+    // be reported as a failure, never as SUCCESS with a wrong K.
     SelfCalibrationOptions paper = so;
     paper.constrained_lm.gain_ratio_update = false;
     paper.constrained_lm.scale_aware_mu = false;
@@ -295,9 +299,10 @@ TEST(SelfCalibration, ConstrainedLmDoesNotStallInTheFrontEndFrame) {
       ++paper_rule_stalls;
       EXPECT_EQ(rp.status, SelfCalibrationStatus::kOptimizationFailed);
     }
+    EXPECT_TRUE(rp.success()) << rp.message;
     if (rp.success()) EXPECT_LT((rp.K - ps.scene.K).norm() / ps.scene.K.norm(), 1e-6) << rp.K;
   }
-  EXPECT_GT(paper_rule_stalls, 0) << "the case no longer reproduces the stall";
+  EXPECT_EQ(paper_rule_stalls, 0);
 }
 
 }  // namespace
