@@ -6,12 +6,22 @@
 // reference's, the initial and final planes as inverse distances from the
 // scene's centre in the true metric frame (plane (a, 1): |a| = 1 / distance;
 // the plane at infinity is 0), the smallest QUARCH LMI eigenvalue at the true
-// plane, at the reference minimum and at the method's plane, and the
-// optimiser's message.
+// plane, at the reference minimum and at the method's plane, a_ij = 1 +
+// 2 cos(theta_ij) of each consecutive pair as the plane implies it (true
+// values on the trial line; at the method's start and end plane; a wrong
+// minimum typically has some a_ij at 3, the theta = 0 boundary of LMI (11)),
+// and (--verbose 1) the optimiser's message.
 //
 //   build/bin/quarch_trials_benchmark --views 4 --noise 1 --trials 20 [--seed 1]
 //       [--variants quarc_m,quarch_m,quarch_star_m,quarch_m:17,quarch_star_m:paper,quarch_m:lam=1]
-//       [--first T] [--verbose 1] [--quiet 1]
+//       [--first T] [--verbose 1] [--quiet 1 (summary only)]
+//       [--frame none|orth|points (reconstruction's frame changed first)]
+//       [--ref2_lambda L (count trials where the reference LM with initial
+//        lambda L reaches another minimum)]
+// Variant modifiers (':'-separated after the method): 17 (SDP (17) start),
+// paper (constrained LM with the paper's mu rule only), lam=V (LM initial
+// lambda), mu=V (constrained LM mu), centre / noscale / perlmi (SDP (19)
+// camera or LMI scaling), pixel (no image-coordinate normalisation).
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
