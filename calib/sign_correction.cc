@@ -41,27 +41,52 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
     if (s != 0) by_point[obs.point].emplace_back(obs.view, s);
   }
 
-  // Votes per pair (i < j): agree - disagree, and the number of points.
-  std::map<std::pair<int, int>, std::pair<int, int>> votes;  // (balance, count)
+  // Votes per pair (i < j): agree - disagree, and the number of points. A
+  // track of k views casts k (k - 1) / 2 votes; they are summed in a dense
+  // n x n table (one array increment each) up to kMaxDenseViews views, in a
+  // map beyond.
+  constexpr int kMaxDenseViews = 1024;
+  const bool dense = n <= kMaxDenseViews;
+  std::vector<int> balance(dense ? static_cast<size_t>(n) * n : 0, 0);
+  std::vector<int> count(balance.size(), 0);
+  std::map<std::pair<int, int>, std::pair<int, int>> votes;  // sparse: (balance, count)
   for (const auto& views : by_point) {
     for (size_t a = 0; a < views.size(); ++a) {
       for (size_t b = a + 1; b < views.size(); ++b) {
         int i = views[a].first, j = views[b].first;
         if (i == j) continue;
         if (i > j) std::swap(i, j);
-        auto& v = votes[{i, j}];
-        v.first += views[a].second * views[b].second;
-        v.second += 1;
+        const int vote = views[a].second * views[b].second;
+        if (dense) {
+          const size_t k = static_cast<size_t>(i) * n + j;
+          balance[k] += vote;
+          count[k] += 1;
+        } else {
+          auto& v = votes[{i, j}];
+          v.first += vote;
+          v.second += 1;
+        }
       }
     }
+  }
+  std::vector<std::tuple<int, int, int, int>> pairs;  // (i, j, balance, count), i < j
+  if (dense) {
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < n; ++j) {
+        const size_t k = static_cast<size_t>(i) * n + j;
+        if (count[k] > 0) pairs.emplace_back(i, j, balance[k], count[k]);
+      }
+    }
+  } else {
+    for (const auto& [pair, v] : votes) pairs.emplace_back(pair.first, pair.second, v.first, v.second);
   }
 
   // Maximum spanning tree (Prim) over the pairs, weighted by the margin.
   std::vector<std::vector<std::pair<int, int>>> adjacency(n);  // (other, balance)
-  for (const auto& [pair, v] : votes) {
-    if (v.second < options.min_points_per_pair || v.first == 0) continue;
-    adjacency[pair.first].emplace_back(pair.second, v.first);
-    adjacency[pair.second].emplace_back(pair.first, v.first);
+  for (const auto& [i, j, pair_balance, pair_count] : pairs) {
+    if (pair_count < options.min_points_per_pair || pair_balance == 0) continue;
+    adjacency[i].emplace_back(j, pair_balance);
+    adjacency[j].emplace_back(i, pair_balance);
     ++result.num_voting_pairs;
   }
   std::vector<bool> in_tree(n, false);
@@ -94,15 +119,17 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
     int balance = 0;
     for (const auto& [view, s] : by_point[p]) balance += result.camera_signs[view] * s;
     result.point_signs[p] = balance >= 0 ? (by_point[p].empty() ? 0 : 1) : -1;
-    const auto& views = by_point[p];
-    for (size_t a = 0; a < views.size(); ++a) {
-      for (size_t b = a + 1; b < views.size(); ++b) {
-        ++result.num_votes;
-        const int predicted =
-            result.camera_signs[views[a].first] * result.camera_signs[views[b].first];
-        if (predicted != views[a].second * views[b].second) ++result.num_inconsistent_votes;
-      }
+    // A pair's vote s_a s_b contradicts the signs iff the corrected depth
+    // signs zeta_a s_a and zeta_b s_b differ: with k+ of them positive and k-
+    // negative, k+ k- of the k (k - 1) / 2 votes.
+    int plus = 0, minus = 0, total = 0;
+    for (const auto& [view, s] : by_point[p]) {
+      const int t = result.camera_signs[view] * s;
+      ++total;
+      (t > 0 ? plus : minus) += 1;
     }
+    result.num_votes += total * (total - 1) / 2;
+    result.num_inconsistent_votes += plus * minus;
   }
   result.success = true;
   result.message = StrCat("sign-corrected ", n, " views from ", result.num_voting_pairs,
