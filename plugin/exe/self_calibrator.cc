@@ -10,6 +10,7 @@
 #include <iostream>
 #include <map>
 #include <numeric>
+#include <set>
 
 #include "calib/util/check.h"
 #include "calib/util/timer.h"
@@ -251,50 +252,81 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       }
     }
     // Windows starting at 0, window / 2, ..., and one ending at the last view.
-    std::vector<int> starts;
-    const int step = std::max(1, window / 2);
-    for (int start = 0; start + window <= num_views; start += step) starts.push_back(start);
-    if (starts.back() + window < num_views) starts.push_back(num_views - window);
+    std::vector<std::vector<int>> subsets;
+    std::vector<std::string> labels;
+    std::set<std::vector<int>> tried;
+    auto add_window = [&](const std::vector<int>& along, const char* what, int start, int size) {
+      std::vector<int> views(along.begin() + start, along.begin() + start + size);
+      std::vector<int> key = views;
+      std::sort(key.begin(), key.end());
+      if (!tried.insert(key).second) return;
+      subsets.push_back(views);
+      labels.push_back(StrCat(what, " ", start + 1, "-", start + size));
+    };
+    {
+      const int step = std::max(1, window / 2);
+      int start = 0;
+      for (; start + window <= num_views; start += step) add_window(order, "registered", start, window);
+      if (start - step + window < num_views) add_window(order, "registered", num_views - window, window);
+    }
     nlohmann::json attempts = nlohmann::json::array();
     int used = -1;
-    for (size_t k = 0; k < starts.size() && best_agreeing < num_views; ++k) {
-      SelfCalibrationOptions retry = sc;
-      retry.calibration_views.assign(order.begin() + starts[k],
-                                     order.begin() + starts[k] + window);
-      std::vector<char> in_subset(num_views, 0);
-      for (int v : retry.calibration_views) in_subset[v] = 1;
-      std::vector<std::pair<std::pair<int, int>, double>> edges;
-      for (const auto& e : view_graph) {
-        if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
+    auto try_subsets = [&](size_t first) {
+      for (size_t k = first; k < subsets.size() && best_agreeing < num_views; ++k) {
+        SelfCalibrationOptions retry = sc;
+        retry.calibration_views = subsets[k];
+        std::vector<char> in_subset(num_views, 0);
+        for (int v : retry.calibration_views) in_subset[v] = 1;
+        std::vector<std::pair<std::pair<int, int>, double>> edges;
+        for (const auto& e : view_graph) {
+          if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
+        }
+        retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(num_views, edges));
+        const SelfCalibrationResult candidate = SelfCalibrate(projective, retry);
+        const int agreeing = num_agreeing(candidate, retry);
+        log << "window " << k + 1 << " (" << labels[k] << "): "
+            << SelfCalibrationStatusToString(candidate.status);
+        if (candidate.success()) {
+          log << ", fx " << candidate.K(0, 0) << ", fy " << candidate.K(1, 1) << ", cx "
+              << candidate.K(0, 2) << ", cy " << candidate.K(1, 2) << ", skew "
+              << candidate.K(0, 1) << "; "
+              << (agreeing < 0 ? std::string("implausible")
+                               : StrCat(agreeing, " of ", num_views, " views agree"));
+        }
+        log << "\n";
+        nlohmann::json names = nlohmann::json::array();
+        for (int v : retry.calibration_views) names.push_back(projective.views[v].name);
+        nlohmann::json attempt = {{"calibration_views", names},
+                                  {"status", SelfCalibrationStatusToString(candidate.status)},
+                                  {"message", candidate.message},
+                                  {"plausible", agreeing >= 0},
+                                  {"agreeing_views", std::max(agreeing, 0)}};
+        if (candidate.success()) attempt["K"] = KToJson(candidate.K);
+        attempts.push_back(attempt);
+        if (agreeing > best_agreeing) {
+          best_agreeing = agreeing;
+          used = static_cast<int>(k);
+          calibration = candidate;
+        }
       }
-      retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(num_views, edges));
-      const SelfCalibrationResult candidate = SelfCalibrate(projective, retry);
-      const int agreeing = num_agreeing(candidate, retry);
-      log << "window " << k + 1 << " of " << starts.size() << " (registered "
-          << starts[k] + 1 << "-" << starts[k] + window << "): "
-          << SelfCalibrationStatusToString(candidate.status);
-      if (candidate.success()) {
-        log << ", fx " << candidate.K(0, 0) << ", fy " << candidate.K(1, 1) << ", cx "
-            << candidate.K(0, 2) << ", cy " << candidate.K(1, 2) << ", skew "
-            << candidate.K(0, 1) << "; "
-            << (agreeing < 0 ? std::string("implausible")
-                             : StrCat(agreeing, " of ", num_views, " views agree"));
+    };
+    try_subsets(0);
+    // No plausible K yet: smaller windows (down to 4 views), every start,
+    // along the registration order and along the views' image_id order (often
+    // the capture order).
+    if (best_agreeing < 0) {
+      std::vector<int> by_id(num_views);
+      std::iota(by_id.begin(), by_id.end(), 0);
+      const size_t first = subsets.size();
+      for (int size = window; size >= std::min(window, 4); --size) {
+        for (int start = 0; start + size <= num_views; ++start) {
+          add_window(order, "registered", start, size);
+          add_window(by_id, "image order", start, size);
+        }
       }
-      log << "\n";
-      nlohmann::json names = nlohmann::json::array();
-      for (int v : retry.calibration_views) names.push_back(projective.views[v].name);
-      nlohmann::json attempt = {{"calibration_views", names},
-                                {"status", SelfCalibrationStatusToString(candidate.status)},
-                                {"message", candidate.message},
-                                {"plausible", agreeing >= 0},
-                                {"agreeing_views", std::max(agreeing, 0)}};
-      if (candidate.success()) attempt["K"] = KToJson(candidate.K);
-      attempts.push_back(attempt);
-      if (agreeing > best_agreeing) {
-        best_agreeing = agreeing;
-        used = static_cast<int>(k);
-        calibration = candidate;
-      }
+      log << "no plausible K: " << subsets.size() - first << " more windows of "
+          << std::min(window, 4) << "-" << window << " views\n";
+      try_subsets(first);
     }
     report["self_calibration_retry"] = {{"reason", reason},
                                         {"window", window},
