@@ -32,38 +32,16 @@
 
 #include "calib/self_calibration.h"
 #include "calib/util/timer.h"
+#include "tests/bench/bench_util.h"
 #include "tests/bench/synthetic_projective_instance.h"
 
 namespace quarch {
 namespace {
 
-std::vector<std::string> Split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
-// Columns: points, centred and scaled to mean distance 1 from the centroid.
-Eigen::Matrix3Xd NormalizeCloud(const Eigen::Matrix3Xd& X) {
-  const Eigen::Vector3d c = X.rowwise().mean();
-  Eigen::Matrix3Xd Y = X.colwise() - c;
-  const double mean = Y.colwise().norm().mean();
-  return Y / mean;
-}
-
-// 3D RMS error of `a` against `b` after both are normalised and `a` is
-// aligned to `b` by the best similarity (Umeyama).
-double AlignedRms(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b) {
-  const Eigen::Matrix3Xd A = NormalizeCloud(a), B = NormalizeCloud(b);
-  if (!A.allFinite() || !B.allFinite()) return std::numeric_limits<double>::infinity();
-  const Eigen::Matrix4d S = Eigen::umeyama(A, B, true);
-  const Eigen::Matrix3Xd AA = (S.topLeftCorner<3, 3>() * A).colwise() + S.topRightCorner<3, 1>();
-  return std::sqrt((AA - B).colwise().squaredNorm().mean());
-}
+using bench::AlignedRms;
+using bench::Cloud;
+using bench::Median;
+using bench::Split;
 
 // The best projective fit of homogeneous points X to Euclidean points Y
 // (linear DLT, then the fitted points).
@@ -93,24 +71,11 @@ std::string Num(double v) {
   return o.str();
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  const size_t m = v.size() / 2;
-  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
-
 struct Sample {
   bool ok = false, success = false, same = false;
   double err3d = 0, err3d_vs_fit = 0, df = 0, dpp = 0, seconds = 0;
   std::map<std::string, double> stage_seconds;
 };
-
-Eigen::Matrix3Xd Cloud(const std::vector<Eigen::Vector3d>& P) {
-  Eigen::Matrix3Xd X(3, P.size());
-  for (size_t i = 0; i < P.size(); ++i) X.col(i) = P[i];
-  return X;
-}
 
 int Run(int argc, char** argv) {
   std::vector<int> views = {4, 5, 6};

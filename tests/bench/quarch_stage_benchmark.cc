@@ -33,28 +33,15 @@
 #include <vector>
 
 #include "calib/self_calibration.h"
+#include "tests/bench/bench_util.h"
 #include "tests/bench/sdpa_sdp_solver.h"
 #include "tests/bench/synthetic_projective_instance.h"
 
 namespace quarch {
 namespace {
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  const size_t m = v.size() / 2;
-  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
-
-std::vector<std::string> Split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
+using bench::Median;
+using bench::Split;
 
 const char* kStages[] = {"sign_correction", "quarch_plane", "affine", "metric"};
 

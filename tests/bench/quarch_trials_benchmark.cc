@@ -31,37 +31,14 @@
 
 #include "calib/self_calibration.h"
 #include "projective/normalization.h"
+#include "tests/bench/bench_util.h"
 #include "tests/bench/synthetic_projective_instance.h"
 
 namespace quarch {
 namespace {
 
-std::vector<std::string> Split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
-Eigen::Matrix3Xd NormalizeCloud(const Eigen::Matrix3Xd& X) {
-  const Eigen::Vector3d c = X.rowwise().mean();
-  Eigen::Matrix3Xd Y = X.colwise() - c;
-  return Y / Y.colwise().norm().mean();
-}
-
-double AlignedRms(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b) {
-  Eigen::Matrix3Xd A0(3, a.size()), B0(3, b.size());
-  for (size_t i = 0; i < a.size(); ++i) A0.col(i) = a[i];
-  for (size_t i = 0; i < b.size(); ++i) B0.col(i) = b[i];
-  const Eigen::Matrix3Xd A = NormalizeCloud(A0), B = NormalizeCloud(B0);
-  if (!A.allFinite() || !B.allFinite()) return INFINITY;
-  const Eigen::Matrix4d S = Eigen::umeyama(A, B, true);
-  const Eigen::Matrix3Xd AA = (S.topLeftCorner<3, 3>() * A).colwise() + S.topRightCorner<3, 1>();
-  return std::sqrt((AA - B).colwise().squaredNorm().mean());
-}
+using bench::AlignedRms;
+using bench::Split;
 
 // A plane of the reconstruction's frame in the true metric frame, as (a, 1):
 // returns |a| (1 / its distance from the origin; 0 for the plane at infinity).
