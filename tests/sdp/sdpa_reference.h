@@ -5,66 +5,27 @@
 //
 // SDPA's primal is "minimize c'x s.t. X = sum_i F_i x_i - F_0 >= 0", i.e.
 // ours with F_0 -> -F_0; equalities become two LP rows each.
+// ReferenceResult / ReferenceOptions / ProcessCpuMs: tests/sdp/reference_result.h
+// (shared with the DSDP reference). The timed span (solve_ms, solve_cpu_ms)
+// is initializeUpperTriangle, initializeSolve and solve; input_ms the SDPA
+// object, block structure and inputElement calls. `confident` is false when
+// SDPA's phase is not one of pdOPT, pINF_dFEAS / dUNBD (infeasible),
+// pFEAS_dINF / pUNBD (unbounded).
 #pragma once
 
 #include <chrono>
 #include <cstdio>
-#include <ctime>
 #include <iostream>
-#include <streambuf>
 #include <string>
 
 #include <sdpa_call.h>
 
 #include "calib/sdp/sdp.h"
 #include "calib/util/check.h"
+#include "tests/sdp/reference_result.h"
 
 namespace quarch {
 namespace sdp_test {
-
-struct ReferenceResult {
-  // Our status vocabulary; `confident` is false when SDPA's phase is not one
-  // of pdOPT, pINF_dFEAS / dUNBD (infeasible), pFEAS_dINF / pUNBD (unbounded).
-  SdpStatus status = SdpStatus::kNumericalError;
-  bool confident = false;
-  std::string phase;
-  double objective = 0.0;
-  double dual_objective = 0.0;
-  int iterations = 0;
-  Eigen::VectorXd x;
-  // Wall-clock time (ms) of the data entry (SDPA object, block structure and
-  // inputElement calls: the model conversion) and of SDPA's own work
-  // (initializeUpperTriangle, initializeSolve, solve); solve_cpu_ms is the
-  // CPU time of the process (all threads: SDPA 7 runs its Schur complement
-  // in pthreads and waits for them, so its wall time includes scheduling
-  // latency, which a loaded machine inflates) over the same span.
-  double input_ms = 0.0;
-  double solve_ms = 0.0;
-  double solve_cpu_ms = 0.0;
-};
-
-// CPU time of the process (all threads), in ms.
-inline double ProcessCpuMs() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
-}
-
-struct ReferenceOptions {
-  double epsilon = 1e-7;   // epsilonStar and epsilonDash (SDPA's defaults)
-  int max_iterations = 100;
-  // SDPA 7 prints warnings ("Strange behavior : primal < dual", ...) to
-  // std::cout with endl inside solve(); they are discarded (no I/O in the
-  // timed span, no clutter in the benchmark table).
-  bool quiet = true;
-};
-
-// A stream buffer that drops everything (for ReferenceOptions::quiet).
-class NullStreamBuf : public std::streambuf {
- protected:
-  int overflow(int c) override { return traits_type::not_eof(c); }
-  std::streamsize xsputn(const char*, std::streamsize n) override { return n; }
-};
 
 inline ReferenceResult SolveWithSdpa(const SdpModel& model,
                                      const ReferenceOptions& options = ReferenceOptions()) {
