@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "calib/util/check.h"
 
@@ -13,8 +14,18 @@ Eigen::Vector4d Plane(const Eigen::Vector3d& x) { return Eigen::Vector4d(x(0), x
 
 }  // namespace
 
+const char* ConstrainedLmDampingToString(ConstrainedLmDamping damping) {
+  switch (damping) {
+    case ConstrainedLmDamping::kLevenbergMarquardt:
+      return "levenberg_marquardt";
+    case ConstrainedLmDamping::kPaper:
+      return "paper";
+  }
+  return "unknown";
+}
+
 bool ConstrainedLmOptions::Check() const {
-  return mu > 0 && max_iterations >= 0 && function_tolerance >= 0 && parameter_tolerance >= 0 &&
+  return mu > 0 && initial_lambda > 0 && max_steps >= 0 && max_iterations >= 0 && function_tolerance >= 0 && parameter_tolerance >= 0 &&
          gradient_tolerance >= 0 && absolute_cost_tolerance >= 0 && rejection_factor > 1 &&
          max_consecutive_rejections >= 1 && backtrack_factor > 0 && backtrack_factor < 1 &&
          max_backtracks >= 0 && initial_lmi_tolerance >= 0 && sdp.Check();
@@ -50,14 +61,20 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
   // when scale_aware_mu (deviation; the paper's data have J'J = O(1), ours
   // may not: the damping is then mu ||F|| relative to J'J, invariant to a
   // rescaling of x).
-  const double jtj_scale =
-      options.scale_aware_mu ? std::max((J.transpose() * J).diagonal().maxCoeff(), 1e-300) : 1.0;
-  double mu = options.mu * std::sqrt(f) * jtj_scale;
+  // kLevenbergMarquardt: mu_0 = initial_lambda max diag(J_0'J_0), exactly as
+  // MinimizeLevenbergMarquardt.
+  const bool lm_damping = options.damping == ConstrainedLmDamping::kLevenbergMarquardt;
+  const double max_diag_jtj = std::max((J.transpose() * J).diagonal().maxCoeff(), 1e-300);
+  const double jtj_scale = options.scale_aware_mu ? max_diag_jtj : 1.0;
+  double mu = lm_damping ? options.initial_lambda * max_diag_jtj
+                         : options.mu * std::sqrt(f) * jtj_scale;
   int rejections = 0;
-  // The factor mu is raised by on a rejected step: rejection_factor, doubled
-  // after each further consecutive rejection (as Nielsen's nu), reset when a
-  // step is accepted.
-  double nu = options.rejection_factor;
+  // The factor mu is raised by on a rejected step: 2 (kLevenbergMarquardt, as
+  // MinimizeLevenbergMarquardt) or rejection_factor (kPaper), doubled after
+  // each further consecutive rejection (as Nielsen's nu), reset when a step
+  // is accepted.
+  const double nu0 = lm_damping ? 2.0 : options.rejection_factor;
+  double nu = nu0;
   std::string why;
   while (true) {
     const Eigen::Vector3d g = J.transpose() * F;
@@ -66,7 +83,8 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       summary.termination_type = TerminationType::kConvergence;
       break;
     }
-    if (IterationLimitReached(summary.iterations, options.max_iterations, &why)) {
+    if (IterationLimitReached(summary.iterations, options.max_iterations, &why) ||
+        IterationLimitReached(summary.steps, options.max_steps, &why)) {
       summary.termination_type = TerminationType::kNoConvergence;
       break;
     }
@@ -75,7 +93,7 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       why = StrCat(rejections, " consecutive steps were rejected (mu ", mu, ")");
       break;
     }
-    ++summary.iterations;
+    ++summary.steps;
     const Eigen::Matrix3d A = J.transpose() * J + mu * Eigen::Matrix3d::Identity();
     const Eigen::Vector3d d_free = A.ldlt().solve(-g);
     const double s = d_free.norm();
@@ -84,66 +102,76 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       why = "Zero step: the gradient vanishes";
       break;
     }
-    // (22) in the variables v (0..2) and t (3), with d = d_free + sigma L^-T v,
-    // A = L L': since ||F + J d||^2 + mu ||d||^2 = const + (d - d_free)'A(d - d_free)
-    // = const + sigma^2 ||v||^2, (22) is (exactly)
-    //   min t  s.t.  [I v; v' t] >= 0,  LMIs at (x + d_free + sigma L^-T v, 1) >= 0,
-    // with sigma = s / ||L^-T|| so that v = O(1) whenever the LMIs move the
-    // step by O(s); v = 0 when they are inactive.
-    const Eigen::LLT<Eigen::Matrix3d> llt(A);
-    const Eigen::Matrix3d L = llt.matrixL();
-    const Eigen::Matrix3d LinvT = L.transpose().inverse();
-    const double sigma = s / LinvT.norm();
-    const Eigen::Matrix3d D = sigma * LinvT;  // d = d_free + D v
-    SdpModel model(4);
-    AffineMatrix Q(4);
-    for (int r = 0; r < 3; ++r) {
-      Q.Set(r, r, AffineExpr(1.0));
-      Q.Set(r, 3, AffineExpr::Var(r));
-    }
-    Q.Set(3, 3, AffineExpr::Var(3));
-    model.AddLmi(Q);
-    const Eigen::Vector4d p = Plane(*x + d_free);
-    for (const auto& lmi : lmis) {
-      AffineMatrix Lm(2);
-      Lm.Set(0, 0, AffineExpr::Dot(D.transpose() * lmi.va.head<3>(), 0, p.dot(lmi.va)));
-      Lm.Set(0, 1, AffineExpr::Dot(D.transpose() * lmi.vb.head<3>(), 0, p.dot(lmi.vb)));
-      Lm.Set(1, 1, AffineExpr::Dot(D.transpose() * lmi.vc.head<3>(), 0, p.dot(lmi.vc)));
-      model.AddLmi(Lm);
-    }
-    model.SetObjective(AffineExpr::Var(3));
-    const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
-    summary.sdp_iterations += sdp.iterations;
-    const bool stalled = (sdp.status == SdpStatus::kNumericalError ||
-                          sdp.status == SdpStatus::kIterationLimit) &&
-                         sdp.x.size() >= 3 && sdp.x.allFinite();
-    if (stalled) ++summary.inexact_steps;  // the step is still checked below
-    if (!sdp.ok() && !stalled) {
-      summary.termination_type = TerminationType::kFailure;
-      why = StrCat("The step SDP (22) failed: ", SdpStatusToString(sdp.status), ": ",
-                   sdp.message);
-      break;
-    }
-    Eigen::Vector3d d = d_free + D * sdp.x.head<3>();
-    // Stay in C. The SDP solution may violate an active LMI by the solver's
-    // tolerance. First pull it slightly towards the start x_0 (inside C, and
-    // strictly inside for the (19) plane): the smallest eigenvalue is concave
-    // in the plane, so a small pull restores feasibility while keeping the
-    // progress along the boundary; otherwise shorten the step.
-    double min_eig = MinLmiEigenvalue(lmis, Plane(*x + d));
-    for (double beta = 1e-8; !(min_eig >= floor) && beta <= 0.11; beta *= 10.0) {
-      const Eigen::Vector3d pulled = d + beta * (x0 - *x - d);
-      const double e = MinLmiEigenvalue(lmis, Plane(*x + pulled));
-      if (e >= floor) {
-        d = pulled;
-        min_eig = e;
+    // If the LM step d_free stays in C (skip_sdp_for_feasible_steps), it is
+    // the exact solution of (22): the minimiser of the strictly convex
+    // objective of (20) over all d is feasible. No SDP is needed.
+    Eigen::Vector3d d = d_free;
+    double min_eig = options.skip_sdp_for_feasible_steps
+                         ? MinLmiEigenvalue(lmis, Plane(*x + d_free))
+                         : -std::numeric_limits<double>::infinity();
+    if (!(min_eig >= floor)) {
+      ++summary.iterations;
+      // (22) in the variables v (0..2) and t (3), with d = d_free + sigma L^-T v,
+      // A = L L': since ||F + J d||^2 + mu ||d||^2 = const + (d - d_free)'A(d - d_free)
+      // = const + sigma^2 ||v||^2, (22) is (exactly)
+      //   min t  s.t.  [I v; v' t] >= 0,  LMIs at (x + d_free + sigma L^-T v, 1) >= 0,
+      // with sigma = s / ||L^-T|| so that v = O(1) whenever the LMIs move the
+      // step by O(s); v = 0 when they are inactive.
+      const Eigen::LLT<Eigen::Matrix3d> llt(A);
+      const Eigen::Matrix3d L = llt.matrixL();
+      const Eigen::Matrix3d LinvT = L.transpose().inverse();
+      const double sigma = s / LinvT.norm();
+      const Eigen::Matrix3d D = sigma * LinvT;  // d = d_free + D v
+      SdpModel model(4);
+      AffineMatrix Q(4);
+      for (int r = 0; r < 3; ++r) {
+        Q.Set(r, r, AffineExpr(1.0));
+        Q.Set(r, 3, AffineExpr::Var(r));
       }
-    }
-    for (int b = 0; b < options.max_backtracks && !(min_eig >= floor); ++b) {
-      d *= options.backtrack_factor;
+      Q.Set(3, 3, AffineExpr::Var(3));
+      model.AddLmi(Q);
+      const Eigen::Vector4d p = Plane(*x + d_free);
+      for (const auto& lmi : lmis) {
+        AffineMatrix Lm(2);
+        Lm.Set(0, 0, AffineExpr::Dot(D.transpose() * lmi.va.head<3>(), 0, p.dot(lmi.va)));
+        Lm.Set(0, 1, AffineExpr::Dot(D.transpose() * lmi.vb.head<3>(), 0, p.dot(lmi.vb)));
+        Lm.Set(1, 1, AffineExpr::Dot(D.transpose() * lmi.vc.head<3>(), 0, p.dot(lmi.vc)));
+        model.AddLmi(Lm);
+      }
+      model.SetObjective(AffineExpr::Var(3));
+      const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
+      summary.sdp_iterations += sdp.iterations;
+      const bool stalled = (sdp.status == SdpStatus::kNumericalError ||
+                            sdp.status == SdpStatus::kIterationLimit) &&
+                           sdp.x.size() >= 3 && sdp.x.allFinite();
+      if (stalled) ++summary.inexact_steps;  // the step is still checked below
+      if (!sdp.ok() && !stalled) {
+        summary.termination_type = TerminationType::kFailure;
+        why = StrCat("The step SDP (22) failed: ", SdpStatusToString(sdp.status), ": ",
+                     sdp.message);
+        break;
+      }
+      d = d_free + D * sdp.x.head<3>();
+      // Stay in C. The SDP solution may violate an active LMI by the solver's
+      // tolerance. First pull it slightly towards the start x_0 (inside C, and
+      // strictly inside for the (19) plane): the smallest eigenvalue is concave
+      // in the plane, so a small pull restores feasibility while keeping the
+      // progress along the boundary; otherwise shorten the step.
       min_eig = MinLmiEigenvalue(lmis, Plane(*x + d));
+      for (double beta = 1e-8; !(min_eig >= floor) && beta <= 0.11; beta *= 10.0) {
+        const Eigen::Vector3d pulled = d + beta * (x0 - *x - d);
+        const double e = MinLmiEigenvalue(lmis, Plane(*x + pulled));
+        if (e >= floor) {
+          d = pulled;
+          min_eig = e;
+        }
+      }
+      for (int b = 0; b < options.max_backtracks && !(min_eig >= floor); ++b) {
+        d *= options.backtrack_factor;
+        min_eig = MinLmiEigenvalue(lmis, Plane(*x + d));
+      }
+      if (!(min_eig >= floor)) d.setZero();
     }
-    if (!(min_eig >= floor)) d.setZero();
     if (ParameterToleranceReached(d, *x, options.parameter_tolerance, &why)) {
       summary.termination_type = TerminationType::kConvergence;
       break;
@@ -157,7 +185,9 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
     // Decrease predicted by the Gauss-Newton model: f - ||F + J d||^2.
     const double predicted = -(2.0 * g.dot(d) + (J * d).squaredNorm());
     if (defined && f_new < f) {
-      const double rho = predicted > 0 ? (f - f_new) / predicted : 0.0;
+      // (kLevenbergMarquardt: rho = 1 when the predicted decrease is not
+      // positive, as MinimizeLevenbergMarquardt.)
+      const double rho = predicted > 0 ? (f - f_new) / predicted : lm_damping ? 1.0 : 0.0;
       const bool small_change =
           FunctionToleranceReached(f, f_new, options.function_tolerance, &why);
       *x = x_new;
@@ -168,6 +198,16 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       summary.min_lmi_eigenvalue = std::min(summary.min_lmi_eigenvalue, min_eig);
       ++summary.accepted_steps;
       rejections = 0;
+      nu = nu0;
+      if (lm_damping) {
+        // The unconstrained LM's rule (Nielsen), as MinimizeLevenbergMarquardt.
+        mu *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * rho - 1.0, 3));
+        if (small_change) {
+          summary.termination_type = TerminationType::kConvergence;
+          break;
+        }
+        continue;
+      }
       // The paper's rule (Sec. 5): mu_{k+1} = min(mu_k, mu_k ||F(x_{k+1})||).
       double mu_next = std::min(mu, mu * std::sqrt(f));
       // Deviation (gain ratio): the paper's rule never lowers mu while
@@ -189,16 +229,16 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
         mu_next = rho < 0.25 ? mu * nielsen : std::min(mu_next, mu * nielsen);
       }
       mu = mu_next;
-      nu = options.rejection_factor;
       if (small_change) {
         summary.termination_type = TerminationType::kConvergence;
         break;
       }
     } else {
       ++rejections;
-      // Raise mu (from at least a small fraction of J'J, in case the paper's
-      // rule has driven it to ~0).
-      mu = std::max(mu * nu, 1e-8 * (J.transpose() * J).diagonal().maxCoeff());
+      // Raise mu (kPaper: from at least a small fraction of J'J, in case the
+      // paper's rule has driven it to ~0).
+      mu = lm_damping ? mu * nu
+                      : std::max(mu * nu, 1e-8 * (J.transpose() * J).diagonal().maxCoeff());
       nu *= 2.0;
     }
   }

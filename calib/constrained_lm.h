@@ -18,7 +18,12 @@
 //    which is (22) up to the constant and the positive factor sigma^2 (the
 //    Schur complement of I_3 is t - ||v||^2). All data are O(1); v = 0 when
 //    the LMIs are inactive (the step is then the LM step).
-//  - mu: mu_0 = mu ||F(x_0)||, then mu_{k+1} = min(mu_k, mu_k ||F(x_{k+1})||)
+//  - mu (damping = kLevenbergMarquardt, the default): the unconstrained LM's
+//    schedule (Nielsen's gain-ratio rule from initial_lambda max diag J'J),
+//    so that QUARCH*M and QUARCH-M take the same steps from the same start
+//    while no LMI binds (see ConstrainedLmDamping), and the two methods
+//    differ only where QUARCH-M would leave the QUARCH set.
+//  - mu (damping = kPaper): mu_0 = mu ||F(x_0)||, then mu_{k+1} = min(mu_k, mu_k ||F(x_{k+1})||)
 //    after an accepted step (the paper's rule, mu = 0.5), and (deviation,
 //    gain_ratio_update) mu_{k+1} <= mu_k max(1/3, 1 - (2 rho - 1)^3), rho the
 //    ratio of actual to Gauss-Newton-predicted decrease; after an accepted
@@ -48,7 +53,11 @@
 //    x_k is in C, so the segment is in C).
 //    Every accepted iterate satisfies the LMIs (min eigenvalue >= 0; for a
 //    start on the boundary within initial_lmi_tolerance, >= the start's).
-//  - Stopping: relative cost change, step size, gradient, cost, iterations.
+//  - Stopping: relative cost change, step size, gradient, cost, iterations
+//    (SDPs solved, max_iterations, and steps tried, max_steps), with the
+//    unconstrained LM's tolerances.
+//  - skip_sdp_for_feasible_steps: where the LM step is feasible it is (22)'s
+//    exact solution and no SDP is solved (default off: one SDP per step).
 //  - If the step SDP stalls (numerical error or iteration limit), its last
 //    iterate is used as the step, subject to the same feasibility and descent
 //    checks (counted in inexact_steps).
@@ -66,11 +75,51 @@
 
 namespace quarch {
 
+// The damping schedule of the constrained LM (mu_k in (20)/(22)).
+enum class ConstrainedLmDamping {
+  // The unconstrained LM's schedule (MinimizeLevenbergMarquardt, QUARCH-M):
+  // mu_0 = initial_lambda max diag(J_0'J_0); accepted step: mu *= max(1/3,
+  // 1 - (2 rho - 1)^3) (Nielsen), rho the gain ratio (1 if the predicted
+  // decrease is not positive); rejected step: mu *= nu, nu = 2, 4, 8, ...
+  // (reset on acceptance). Where no LMI binds, SDP (22) is the damped
+  // least-squares step (20) for that mu, so the iterates are QUARCH-M's until
+  // QUARCH-M's step would leave the QUARCH set; only then does the constrained
+  // LM take a different (feasible) step. A deviation from the paper's mu rule
+  // (Sec. 5), which the paper gives for its constrained LM only (it does not
+  // say how its unconstrained LM is damped).
+  kLevenbergMarquardt,
+  // The paper's rule (Sec. 5): mu_0 = mu ||F(x_0)||, mu_{k+1} = min(mu_k,
+  // mu_k ||F(x_{k+1})||), with the deviations gain_ratio_update,
+  // scale_aware_mu and rejection_factor below (see the header comment).
+  kPaper,
+};
+
+const char* ConstrainedLmDampingToString(ConstrainedLmDamping damping);
+
 struct ConstrainedLmOptions {
+  // Default: the unconstrained LM's schedule (see ConstrainedLmDamping).
+  ConstrainedLmDamping damping = ConstrainedLmDamping::kLevenbergMarquardt;
+  // kLevenbergMarquardt: mu_0 = initial_lambda max diag(J_0'J_0) (the same
+  // default as LevenbergMarquardtOptions::initial_lambda).
+  double initial_lambda = 1e-3;       // default 1e-3
+  // kPaper only (mu, rejection_factor, gain_ratio_update, scale_aware_mu):
   double mu = 0.5;                    // default 0.5 (paper, Sec. 5)
   int max_iterations = 50;            // default 50 (SDPs solved)
-  double function_tolerance = 1e-10;  // default 1e-10 (relative cost change)
-  double parameter_tolerance = 1e-10; // default 1e-10 (||d|| vs ||x||)
+  // Steps tried (with or without an SDP), as LevenbergMarquardtOptions::max_iterations.
+  int max_steps = 200;                // default 200
+  // Where the LM step d_free = -(J'J + mu I)^-1 J'F satisfies the LMIs, take
+  // it without solving (22): it is then (22)'s exact solution (the
+  // unconstrained minimiser of its strictly convex objective is feasible).
+  // false: one SDP per step, as the paper (the SDP then returns d_free up to
+  // its tolerance).
+  bool skip_sdp_for_feasible_steps = false;  // default false
+  // The stopping rules and their defaults are the unconstrained LM's
+  // (LevenbergMarquardtOptions), so that from the same start the two stop at
+  // the same point when no LMI binds (with 1e-10 the constrained LM stopped
+  // earlier in flat valleys: same minimum to 4 digits of cost, but a metric
+  // cloud more than 1e-3 from the unconstrained LM's).
+  double function_tolerance = 1e-12;  // default 1e-12 (relative cost change)
+  double parameter_tolerance = 1e-12; // default 1e-12 (||d|| vs ||x||)
   double gradient_tolerance = 1e-16;  // default 1e-16 (max |J'F|)
   double absolute_cost_tolerance = 1e-30;  // default 1e-30
   double rejection_factor = 4.0;      // default 4: mu_k *= 4, 8, 16, ... on rejected steps
@@ -100,6 +149,7 @@ struct ConstrainedLmSummary {
   TerminationType termination_type = TerminationType::kFailure;
   std::string message;
   int iterations = 0;  // SDPs solved
+  int steps = 0;       // steps tried (iterations + those taken without an SDP)
   int accepted_steps = 0;
   int sdp_iterations = 0;
   // Steps taken from the solver's last iterate after it stalled (numerical

@@ -41,7 +41,9 @@ Frame MakeFrame(int num_views, uint64_t seed) {
 }
 
 // Where the LMIs are inactive, one step of (22) is the closed-form LM step
-// -(J'J + mu_0 I)^-1 J'F with mu_0 = 0.5 ||F(x_0)||.
+// -(J'J + mu_0 I)^-1 J'F, with mu_0 = initial_lambda max diag(J'J) (default
+// damping, the unconstrained LM's) or mu_0 = mu ||F(x_0)|| max diag(J'J)
+// (kPaper with scale_aware_mu); with or without the SDP.
 TEST(ConstrainedLm, InteriorStepIsTheLevenbergMarquardtStep) {
   int tested = 0;
   for (int trial = 0; trial < 10; ++trial) {
@@ -53,25 +55,85 @@ TEST(ConstrainedLm, InteriorStepIsTheLevenbergMarquardtStep) {
     Eigen::VectorXd F;
     Eigen::MatrixXd J;
     ASSERT_TRUE(cost.Evaluate(x0, &F, &J));
-    // mu_0 = mu ||F_0|| relative to the scale of J'J (scale_aware_mu).
-    const double mu0 = 0.5 * F.norm() * (J.transpose() * J).diagonal().maxCoeff();
-    const Eigen::Matrix3d A = J.transpose() * J + mu0 * Eigen::Matrix3d::Identity();
-    const Eigen::Vector3d expected = -A.ldlt().solve(J.transpose() * F);
-    ConstrainedLmOptions options;
-    options.max_iterations = 1;
-    Eigen::Vector3d x = x0;
-    const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x, options);
-    ASSERT_EQ(s.accepted_steps, 1) << s.message;
-    EXPECT_LT((x - x0 - expected).norm(), 1e-5 * expected.norm()) << s.message;
+    const double max_diag = (J.transpose() * J).diagonal().maxCoeff();
+    for (const ConstrainedLmDamping damping :
+         {ConstrainedLmDamping::kLevenbergMarquardt, ConstrainedLmDamping::kPaper}) {
+      for (const bool skip : {false, true}) {
+        const double mu0 = damping == ConstrainedLmDamping::kPaper ? 0.5 * F.norm() * max_diag
+                                                                   : 1e-3 * max_diag;
+        const Eigen::Matrix3d A = J.transpose() * J + mu0 * Eigen::Matrix3d::Identity();
+        const Eigen::Vector3d expected = -A.ldlt().solve(J.transpose() * F);
+        ConstrainedLmOptions options;
+        options.damping = damping;
+        options.skip_sdp_for_feasible_steps = skip;
+        options.max_steps = 1;
+        Eigen::Vector3d x = x0;
+        const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x, options);
+        ASSERT_EQ(s.accepted_steps, 1) << s.message;
+        EXPECT_EQ(s.iterations, skip ? 0 : 1);
+        EXPECT_LT((x - x0 - expected).norm(), (skip ? 1e-12 : 1e-5) * expected.norm())
+            << s.message;
+        // Run to convergence: the true plane, LMIs satisfied all along.
+        options.max_steps = ConstrainedLmOptions().max_steps;
+        x = x0;
+        const ConstrainedLmSummary full = MinimizeConstrainedLm(cost, lmis, &x, options);
+        EXPECT_TRUE(full.converged()) << full.message;
+        EXPECT_GE(full.min_lmi_eigenvalue, 0.0);
+        EXPECT_LT((x - f.truth).norm(), 1e-7 * (1 + f.truth.norm())) << full.message;
+      }
+    }
     ++tested;
-    // Run to convergence: the true plane, LMIs satisfied all along.
-    x = x0;
-    const ConstrainedLmSummary full = MinimizeConstrainedLm(cost, lmis, &x);
-    EXPECT_TRUE(full.converged()) << full.message;
-    EXPECT_GE(full.min_lmi_eigenvalue, 0.0);
-    EXPECT_LT((x - f.truth).norm(), 1e-7 * (1 + f.truth.norm())) << full.message;
   }
   EXPECT_GE(tested, 3);
+}
+
+// The default damping is the unconstrained LM's: from a start whose LM path
+// stays inside the QUARCH set, the constrained LM takes the same steps
+// (cost after every accepted step equal to rounding; exactly the same steps
+// when feasible LM steps skip the SDP, and up to the SDP's tolerance
+// otherwise) and reaches the same minimum. From starts whose LM path leaves
+// the set, the iterates stay in it.
+TEST(ConstrainedLm, FollowsTheUnconstrainedLmInsideTheSet) {
+  int inside = 0, leaves = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    const Frame f = MakeFrame(4, 9700 + trial);
+    const ModulusCost cost(f.P);
+    const auto lmis = QuarchLmis(f.P, ConsecutivePairsUnder120(4));
+    // A start between the truth and a point well away from it.
+    const Eigen::Vector3d x0 = f.truth + 0.3 * (1 + f.truth.norm()) * Eigen::Vector3d(0.6, -0.5, 0.4);
+    if (!(MinLmiEigenvalue(lmis, Eigen::Vector4d(x0(0), x0(1), x0(2), 1)) > 0)) continue;
+    // The unconstrained LM, recording whether every accepted iterate is in C.
+    bool path_inside = true;
+    const ResidualFunction fn = [&](const Eigen::VectorXd& v, Eigen::VectorXd* r,
+                                    Eigen::MatrixXd* J) { return cost.Evaluate(v, r, J); };
+    Eigen::VectorXd xu = x0;
+    const LevenbergMarquardtSummary u = MinimizeLevenbergMarquardt(
+        [&](const Eigen::VectorXd& v, Eigen::VectorXd* r, Eigen::MatrixXd* J) {
+          if (!(MinLmiEigenvalue(lmis, Eigen::Vector4d(v(0), v(1), v(2), 1)) >= 0))
+            path_inside = false;  // a trial step outside C (accepted or not)
+          return fn(v, r, J);
+        },
+        &xu);
+    for (const bool skip : {true, false}) {
+      ConstrainedLmOptions options;
+      options.skip_sdp_for_feasible_steps = skip;
+      options.max_iterations = 200;
+      Eigen::Vector3d x = x0;
+      const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x, options);
+      EXPECT_GE(s.min_lmi_eigenvalue, 0.0) << s.message;
+      if (!path_inside || !u.converged()) continue;
+      ASSERT_TRUE(s.converged()) << s.message;
+      if (skip) {
+        EXPECT_EQ(s.iterations, 0);
+        ASSERT_EQ(s.cost_history.size(), u.cost_history.size());
+        for (size_t k = 0; k < u.cost_history.size(); ++k)
+          EXPECT_NEAR(s.cost_history[k], u.cost_history[k], 1e-9 * u.cost_history[0]);
+      }
+      EXPECT_LT((x - Eigen::Vector3d(xu)).norm(), 1e-6 * (1 + xu.norm()));
+    }
+    (path_inside && u.converged() ? inside : leaves) += 1;
+  }
+  EXPECT_GE(inside, 3);
 }
 
 TEST(ConstrainedLm, RejectsAnInfeasibleStart) {

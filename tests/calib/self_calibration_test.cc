@@ -289,6 +289,7 @@ TEST(SelfCalibration, ConstrainedLmDoesNotStallInTheFrontEndFrame) {
     // unit-Frobenius P~_1 and the unit plane it converges too. A stall would
     // be reported as a failure, never as SUCCESS with a wrong K.
     SelfCalibrationOptions paper = so;
+    paper.constrained_lm.damping = ConstrainedLmDamping::kPaper;
     paper.constrained_lm.gain_ratio_update = false;
     paper.constrained_lm.scale_aware_mu = false;
     const SelfCalibrationResult rp = SelfCalibrate(ps.reconstruction, paper);
