@@ -96,3 +96,24 @@ if(QUARCH_SDPA_LIB AND TARGET quarch_stage_benchmark)
   target_link_libraries(quarch_stage_benchmark PRIVATE ${QUARCH_SDPA_LIBS})
 endif()
 # ---- END stage benchmark
+
+# ---- BEGIN dsdp reference (issues 3, 4): DSDP 5.8 (libdsdp-dev), a second,
+# single-threaded reference solver beside SDPA, for dsdp_reference_test,
+# sdp_benchmark and quarch_stage_benchmark (tests/sdp/dsdp_reference.h,
+# tests/bench/dsdp_sdp_solver.h). Those targets see QUARCH_HAVE_DSDP; without
+# DSDP they still build, without their DSDP parts.
+find_library(QUARCH_DSDP_LIB NAMES dsdp PATHS /usr/lib /usr/lib/x86_64-linux-gnu)
+find_path(QUARCH_DSDP_INCLUDE_DIR dsdp/dsdp5.h)
+if(QUARCH_DSDP_LIB AND QUARCH_DSDP_INCLUDE_DIR)
+  foreach(_t dsdp_reference_test sdp_benchmark quarch_stage_benchmark)
+    if(TARGET ${_t})
+      target_link_libraries(${_t} PRIVATE ${QUARCH_DSDP_LIB} lapack blas)
+      target_include_directories(${_t} PRIVATE ${QUARCH_DSDP_INCLUDE_DIR})
+      target_compile_definitions(${_t} PRIVATE QUARCH_HAVE_DSDP=1)
+    endif()
+  endforeach()
+else()
+  message(WARNING "DSDP (libdsdp-dev) not found: dsdp_reference_test is skipped and "
+                  "sdp_benchmark / quarch_stage_benchmark are built without --reference dsdp")
+endif()
+# ---- END dsdp reference

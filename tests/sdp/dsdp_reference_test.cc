@@ -1,0 +1,380 @@
+// Checks the DSDP reference adapter (tests/sdp/dsdp_reference.h), not our
+// solver: on small closed-form problems (which pin the packed index order,
+// the off-diagonal convention, the signs of C / A_i / b, the LP cone,
+// equalities and the status mapping) DSDP's answer is the known one; on the
+// seeded instance generators of sdp_instances.h (random feasible /
+// infeasible / unbounded, QUARCH (19) through LinearizeLogDet, the LM step
+// (22), the DAQ margin problem), 50 per class, DSDP's objective agrees with
+// the bundled SolveSdp's and, wherever DSDP is confident, so does the status.
+// (The 500-instance cross-check of our solver is sdp_crosscheck_test vs SDPA.)
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <limits>
+#include <map>
+#include <string>
+
+#include <Eigen/Dense>
+
+#include <gtest/gtest.h>
+
+#include "calib/sdp/sdp.h"
+#include "tests/sdp/sdp_instances.h"
+
+#ifndef QUARCH_HAVE_DSDP
+// Built without DSDP (tests/CMakeLists.txt did not find libdsdp-dev).
+TEST(DsdpReference, NotBuilt) { GTEST_SKIP() << "DSDP (libdsdp-dev) not found at configure time"; }
+#else
+#include "tests/sdp/dsdp_reference.h"
+
+namespace quarch {
+namespace sdp_test {
+namespace {
+
+constexpr int kInstances = 50;
+
+double RelDiff(double a, double b, double scale) {
+  return std::abs(a - b) / std::max({std::abs(a), std::abs(b), scale});
+}
+
+// ---------------------------------------------------------------------------
+// Closed form.
+
+TEST(DsdpReference, LinearInequality) {
+  // min x s.t. x - 1 >= 0.
+  SdpModel m(1);
+  m.AddLinearInequality(AffineExpr::Var(0) - 1.0);
+  m.SetObjective(AffineExpr::Var(0));
+  const ReferenceResult r = SolveWithDsdp(m);
+  EXPECT_TRUE(r.confident) << r.phase;
+  EXPECT_EQ(r.status, SdpStatus::kSolved) << r.phase;
+  EXPECT_NEAR(r.x(0), 1.0, 1e-6);
+  EXPECT_NEAR(r.objective, 1.0, 1e-6);
+  EXPECT_NEAR(r.dual_objective, 1.0, 1e-5);
+}
+
+TEST(DsdpReference, OneByOneLmiAndTwoVariables) {
+  // min x0 + 2 x1 s.t. [x0 - 1] >= 0 (a 1x1 LMI), x1 >= 3, x0 + x1 <= 10.
+  SdpModel m(2);
+  AffineMatrix F(1);
+  F.Set(0, 0, AffineExpr::Var(0) - 1.0);
+  m.AddLmi(F);
+  m.AddLinearInequality(AffineExpr::Var(1) - 3.0);
+  m.AddLinearInequality(10.0 - AffineExpr::Var(0) - AffineExpr::Var(1));
+  m.SetObjective(AffineExpr::Var(0) + 2.0 * AffineExpr::Var(1));
+  const ReferenceResult r = SolveWithDsdp(m);
+  EXPECT_EQ(r.status, SdpStatus::kSolved) << r.phase;
+  EXPECT_NEAR(r.x(0), 1.0, 1e-6);
+  EXPECT_NEAR(r.x(1), 3.0, 1e-6);
+  EXPECT_NEAR(r.objective, 7.0, 1e-6);
+}
+
+TEST(DsdpReference, TwoByTwoOffDiagonal) {
+  // min x s.t. [x 1; 1 x] >= 0: x* = 1 (2 if off-diagonals were doubled,
+  // 1/2 if halved).
+  SdpModel m(1);
+  AffineMatrix F(2);
+  F.Set(0, 0, AffineExpr::Var(0));
+  F.Set(0, 1, 1.0);
+  F.Set(1, 1, AffineExpr::Var(0));
+  m.AddLmi(F);
+  m.SetObjective(AffineExpr::Var(0));
+  const ReferenceResult r = SolveWithDsdp(m);
+  EXPECT_EQ(r.status, SdpStatus::kSolved) << r.phase;
+  EXPECT_NEAR(r.objective, 1.0, 1e-6);
+  // max y s.t. [1 y; y 1] >= 0: y* = 1 (a variable off the diagonal).
+  SdpModel m2(1);
+  AffineMatrix G(2);
+  G.Set(0, 0, 1.0);
+  G.Set(0, 1, AffineExpr::Var(0));
+  G.Set(1, 1, 1.0);
+  m2.AddLmi(G);
+  m2.SetObjective(-AffineExpr::Var(0));
+  const ReferenceResult r2 = SolveWithDsdp(m2);
+  EXPECT_EQ(r2.status, SdpStatus::kSolved) << r2.phase;
+  EXPECT_NEAR(r2.x(0), 1.0, 1e-6);
+}
+
+TEST(DsdpReference, ThreeByThreePackedOrder) {
+  // min x0 + x1 s.t. [x0 0 1; 0 1 0; 1 0 2] >= 0 (x0 >= 1/2) and
+  // [1 0 0; 0 x1 1; 0 1 4] >= 0 (x1 >= 1/4), one block each and both in one
+  // block-diagonal sense: a wrong packed index order mixes (2, 0) with (1, 1)
+  // or (2, 1) and changes the answer.
+  SdpModel m(2);
+  AffineMatrix A(3), B(3);
+  A.Set(0, 0, AffineExpr::Var(0));
+  A.Set(0, 2, 1.0);
+  A.Set(1, 1, 1.0);
+  A.Set(2, 2, 2.0);
+  B.Set(0, 0, 1.0);
+  B.Set(1, 1, AffineExpr::Var(1));
+  B.Set(1, 2, 1.0);
+  B.Set(2, 2, 4.0);
+  m.AddLmi(A);
+  m.AddLmi(B);
+  m.SetObjective(AffineExpr::Var(0) + AffineExpr::Var(1));
+  const ReferenceResult r = SolveWithDsdp(m);
+  EXPECT_EQ(r.status, SdpStatus::kSolved) << r.phase;
+  EXPECT_NEAR(r.x(0), 0.5, 1e-6);
+  EXPECT_NEAR(r.x(1), 0.25, 1e-6);
+  EXPECT_NEAR(r.objective, 0.75, 1e-6);
+}
+
+TEST(DsdpReference, Equality) {
+  // min x0 + x1 s.t. x0 - x1 - 1 = 0, x1 >= 0: x = (1, 0).
+  SdpModel m(2);
+  m.AddEquality(AffineExpr::Var(0) - AffineExpr::Var(1) - 1.0);
+  m.AddLinearInequality(AffineExpr::Var(1));
+  m.SetObjective(AffineExpr::Var(0) + AffineExpr::Var(1));
+  const ReferenceResult r = SolveWithDsdp(m);
+  EXPECT_EQ(r.status, SdpStatus::kSolved) << r.phase;
+  EXPECT_NEAR(r.x(0), 1.0, 1e-5);
+  EXPECT_NEAR(r.x(1), 0.0, 1e-5);
+  EXPECT_NEAR(r.objective, 1.0, 1e-5);
+}
+
+TEST(DsdpReference, LogDetThroughLinearization) {
+  // max log det [x0 x1; x1 x2] s.t. x0 + x2 <= 2: the identity, log det 0;
+  // the linearised objective is -t with t = sqrt(det).
+  SdpModel m(3);
+  AffineMatrix G(2);
+  G.Set(0, 0, AffineExpr::Var(0));
+  G.Set(0, 1, AffineExpr::Var(1));
+  G.Set(1, 1, AffineExpr::Var(2));
+  m.AddLinearInequality(2.0 - AffineExpr::Var(0) - AffineExpr::Var(2));
+  m.MaximizeLogDet(G);
+  const ReferenceResult r = SolveWithDsdp(LinearizeLogDet(m));
+  EXPECT_EQ(r.status, SdpStatus::kSolved) << r.phase;
+  EXPECT_NEAR(r.objective, -1.0, 1e-6);
+  EXPECT_NEAR(r.x(0), 1.0, 1e-4);
+  EXPECT_NEAR(r.x(1), 0.0, 1e-4);
+  EXPECT_NEAR(r.x(2), 1.0, 1e-4);
+}
+
+TEST(DsdpReference, InfeasibleAndUnbounded) {
+  // x - 1 >= 0 and -x >= 0: no x (our kPrimalInfeasible = DSDP's (D)
+  // infeasible).
+  SdpModel inf(1);
+  inf.AddLinearInequality(AffineExpr::Var(0) - 1.0);
+  inf.AddLinearInequality(-AffineExpr::Var(0));
+  inf.SetObjective(AffineExpr::Var(0));
+  const ReferenceResult ri = SolveWithDsdp(inf);
+  EXPECT_TRUE(ri.confident) << ri.phase;
+  EXPECT_EQ(ri.status, SdpStatus::kPrimalInfeasible) << ri.phase;
+  // The same with a 2x2 LMI [x 0; 0 -x - 1] >= 0.
+  SdpModel inf2(1);
+  AffineMatrix F(2);
+  F.Set(0, 0, AffineExpr::Var(0));
+  F.Set(1, 1, -AffineExpr::Var(0) - 1.0);
+  inf2.AddLmi(F);
+  inf2.SetObjective(AffineExpr::Var(0));
+  const ReferenceResult ri2 = SolveWithDsdp(inf2);
+  EXPECT_TRUE(ri2.confident) << ri2.phase;
+  EXPECT_EQ(ri2.status, SdpStatus::kPrimalInfeasible) << ri2.phase;
+  // min x s.t. 5 - x >= 0: unbounded below (our kDualInfeasible = DSDP's (D)
+  // unbounded).
+  SdpModel unb(1);
+  unb.AddLinearInequality(5.0 - AffineExpr::Var(0));
+  unb.SetObjective(AffineExpr::Var(0));
+  const ReferenceResult ru = SolveWithDsdp(unb);
+  EXPECT_NE(ru.status, SdpStatus::kSolved) << ru.phase;
+  if (ru.confident) {
+    EXPECT_EQ(ru.status, SdpStatus::kDualInfeasible) << ru.phase;
+  }
+  std::printf("unbounded 1-D LP: DSDP %s x = %g\n", ru.phase.c_str(), ru.x(0));
+}
+
+// ---------------------------------------------------------------------------
+// The seeded instance classes, DSDP vs the bundled solver.
+
+struct Stats {
+  int n = 0, confident = 0, status_mismatch = 0, both_solved = 0, ours_inaccurate = 0;
+  double max_rel_diff = 0.0, max_rel_diff_inaccurate = 0.0, max_abs_x = 0.0;
+  double mean_iterations = 0.0;
+  std::map<std::string, int> not_confident;  // DSDP's phase -> count
+};
+
+void Print(const char* name, const Stats& s) {
+  std::printf("%-12s n=%d dsdp_confident=%d status_mismatch=%d both_solved=%d "
+              "(ours inaccurate %d) max_rel_obj_diff=%.2e (ours inaccurate: %.2e) max_abs_x=%.2e "
+              "dsdp_iters=%.1f\n",
+              name, s.n, s.confident, s.status_mismatch, s.both_solved, s.ours_inaccurate,
+              s.max_rel_diff, s.max_rel_diff_inaccurate, s.max_abs_x, s.mean_iterations);
+  for (const auto& kv : s.not_confident) {
+    std::printf("%-12s   DSDP not confident: %s x%d\n", name, kv.first.c_str(), kv.second);
+  }
+}
+
+// DSDP's relative gap tolerance here. ReferenceOptions' 1e-7 (the
+// benchmark's) has an absolute floor of 1 (the gap is relative to
+// 1 + |pp|/2 + |dd|/2), i.e. ~1e-7 absolute on objectives ~1e-2 (DAQ margins,
+// log det Z), which is ~1e-5 relative; 1e-9 resolves them to 1e-6.
+ReferenceOptions TestOptions() {
+  ReferenceOptions o;
+  o.epsilon = 1e-9;
+  return o;
+}
+
+// `to_objective` maps DSDP's linear objective (of LinearizeLogDet(model)) to
+// ours; `scale` is the floor of the relative difference's denominator.
+// `inaccurate_tolerance` applies where ours is kSolvedInaccurate.
+void Compare(const SdpModel& model, Stats* s, const std::function<double(double)>& to_objective,
+             double scale, double tolerance, double inaccurate_tolerance = 1e-4) {
+  const SdpResult ours = SolveSdp(model);
+  const ReferenceResult ref = SolveWithDsdp(LinearizeLogDet(model), TestOptions());
+  ++s->n;
+  s->mean_iterations += (ref.iterations - s->mean_iterations) / s->n;
+  if (ref.x.size() > 0) s->max_abs_x = std::max(s->max_abs_x, ref.x.cwiseAbs().maxCoeff());
+  if (!ref.confident) {
+    ++s->not_confident[ref.phase];
+    return;
+  }
+  ++s->confident;
+  const SdpStatus ours_status = ours.usable() ? SdpStatus::kSolved : ours.status;
+  if (ours_status != ref.status) {
+    ++s->status_mismatch;
+    ADD_FAILURE() << "status: ours " << SdpStatusToString(ours.status) << " (" << ours.message
+                  << "), DSDP " << ref.phase << " objective " << ref.objective;
+    return;
+  }
+  if (ref.status == SdpStatus::kSolved && ours.usable()) {
+    ++s->both_solved;
+    const double d = RelDiff(ours.objective, to_objective(ref.objective), scale);
+    if (ours.status == SdpStatus::kSolved) {
+      s->max_rel_diff = std::max(s->max_rel_diff, d);
+      EXPECT_LE(d, tolerance) << "ours " << ours.objective << " DSDP "
+                              << to_objective(ref.objective) << " (" << ref.phase << ")";
+    } else {
+      ++s->ours_inaccurate;
+      s->max_rel_diff_inaccurate = std::max(s->max_rel_diff_inaccurate, d);
+      EXPECT_LE(d, inaccurate_tolerance) << "ours (inaccurate) " << ours.objective << " DSDP "
+                                         << to_objective(ref.objective);
+    }
+  }
+}
+
+double Identity(double v) { return v; }
+
+TEST(DsdpReference, RandomFeasible) {
+  Rng rng(111);
+  Stats s;
+  for (int t = 0; t < kInstances; ++t) {
+    Compare(RandomLmiProblem(rng, RandomKind::kFeasible, 3 + t % 10, 3 + t % 12, 6), &s, Identity,
+            1e-3, 1e-6);
+  }
+  Print("feasible", s);
+  EXPECT_EQ(s.status_mismatch, 0);
+  EXPECT_GE(s.both_solved, 0.9 * kInstances);
+}
+
+TEST(DsdpReference, RandomInfeasible) {
+  Rng rng(222);
+  Stats s;
+  for (int t = 0; t < kInstances; ++t) {
+    Compare(RandomLmiProblem(rng, RandomKind::kInfeasible, 3 + t % 10, 3 + t % 12, 6), &s, Identity,
+            1e-3, 1e-6);
+  }
+  Print("infeasible", s);
+  EXPECT_EQ(s.status_mismatch, 0);
+  EXPECT_GE(s.confident, 0.5 * kInstances);
+}
+
+TEST(DsdpReference, RandomUnbounded) {
+  Rng rng(333);
+  Stats s;
+  for (int t = 0; t < kInstances; ++t) {
+    Compare(RandomLmiProblem(rng, RandomKind::kUnbounded, 3 + t % 10, 3 + t % 12, 6), &s, Identity,
+            1e-3, 1e-6);
+  }
+  Print("unbounded", s);
+  EXPECT_EQ(s.status_mismatch, 0);
+  EXPECT_GE(s.confident, 0.5 * kInstances);
+}
+
+TEST(DsdpReference, Quarch19) {
+  Rng rng(444);
+  Stats s;
+  for (int t = 0; t < kInstances; ++t) {
+    // DSDP maximises t = sqrt(det Z) (minimises -t): log det Z = 2 log t.
+    Compare(QuarchModel(RandomQuarchData(rng, 4 + t % 13)), &s,
+            [](double v) { return 2.0 * std::log(-v); }, 1e-3, 1e-6);
+  }
+  Print("quarch19", s);
+  EXPECT_EQ(s.status_mismatch, 0);
+  EXPECT_GE(s.both_solved, 0.9 * kInstances);
+}
+
+// The LM step: delta* ~ 1e-6 against data up to ~1e4 (H from ~1e-3 to ~1e4);
+// DSDP's gap has an absolute floor of 1, so at 1e-9 its delta is within
+// ~1e-5 of F'F of the closed form (at the benchmark's 1e-7: ~1e-3, like SDPA
+// at 1e-7, see sdp_crosscheck_test), and it is checked to that. Against the
+// bundled solver the check is 1e-3 of F'F: ours is the less accurate one
+// here (the known limitation noted in sdp_crosscheck_test; up to ~7e-5 of
+// F'F from the closed form where DSDP is within 1e-5).
+constexpr double kLmClosedFormTolerance = 1e-5;
+constexpr double kLmTolerance = 1e-3;
+
+// The LM step, also against its closed form delta* = F'F - g'H^-1 g whenever
+// the unconstrained minimiser d = -H^-1 g is strictly feasible for the LMIs
+// (independent of our solver).
+TEST(DsdpReference, LmStep22) {
+  Rng rng(555);
+  Stats s;
+  int closed_form = 0;
+  double max_closed_diff = 0.0;
+  for (int t = 0; t < kInstances; ++t) {
+    const QuarchData d = RandomQuarchData(rng, 4 + t % 13);
+    const SdpModel m = LmStepModel(rng, d, QuarchPlane(d));
+    // delta is in [0, F'F]: relative to F'F.
+    const double ftf = -m.lmi(0)(3, 3).constant();
+    // Where ours is kSolvedInaccurate (a stalled solve) it is not checked
+    // against DSDP here (observed up to ~2e-2 of F'F): that is our solver's
+    // accuracy, not the adapter's; the closed form below checks DSDP.
+    Compare(m, &s, Identity, ftf, kLmTolerance, /*inaccurate_tolerance=*/1.0);
+    Eigen::Matrix3d H;
+    Eigen::Vector3d g;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) H(i, j) = m.lmi(0)(i, j).constant();
+      g(i) = -0.5 * m.lmi(0)(3, 3).coeff(i);
+    }
+    Eigen::VectorXd xu(4);
+    xu.head<3>() = -H.ldlt().solve(g);
+    xu(3) = ftf - g.dot(H.ldlt().solve(g));
+    double margin = std::numeric_limits<double>::infinity();
+    for (int k = 1; k < m.num_lmis(); ++k) {
+      margin = std::min(margin, m.EvaluateLmi(k, xu).selfadjointView<Eigen::Lower>().eigenvalues().minCoeff());
+    }
+    if (margin > 1e-9) {
+      const ReferenceResult r = SolveWithDsdp(m, TestOptions());
+      if (!r.confident) continue;
+      ASSERT_EQ(r.status, SdpStatus::kSolved) << r.phase;
+      ++closed_form;
+      const double diff = std::abs(r.objective - xu(3)) / ftf;
+      max_closed_diff = std::max(max_closed_diff, diff);
+      EXPECT_LE(diff, kLmClosedFormTolerance) << "DSDP " << r.objective << " closed form " << xu(3);
+    }
+  }
+  Print("lm_step22", s);
+  std::printf("lm_step22 closed-form instances=%d max_rel_diff_dsdp_vs_closed_form=%.2e\n",
+              closed_form, max_closed_diff);
+  EXPECT_GT(closed_form, kInstances / 2);
+  EXPECT_EQ(s.status_mismatch, 0);
+  EXPECT_GE(s.both_solved, 0.7 * kInstances);
+}
+
+TEST(DsdpReference, DaqMargin) {
+  Rng rng(666);
+  Stats s;
+  for (int t = 0; t < kInstances; ++t) {
+    Compare(MarginModel(DaqModel(rng, 3 + t % 6, t % 2 == 0)), &s, Identity, 1e-3, 1e-6);
+  }
+  Print("daq_margin", s);
+  EXPECT_EQ(s.status_mismatch, 0);
+  EXPECT_GE(s.both_solved, 0.7 * kInstances);
+}
+
+}  // namespace
+}  // namespace sdp_test
+}  // namespace quarch
+#endif  // QUARCH_HAVE_DSDP
