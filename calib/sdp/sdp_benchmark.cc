@@ -1,41 +1,67 @@
-// Benchmark of the bundled SDP solver against SDPA on the papers' problem
-// shapes: QUARCH (19) and the LM step (22) at 4, 8, 16, 32, 64 views, and the
-// DAQ pruning margin problem (11)+(13) at 8 views. The same seeded instances
-// are solved by both in one run, SDPA single-threaded (setNumThreads(1); run
-// with OPENBLAS_NUM_THREADS=1 so that its BLAS is single-threaded too).
+// Benchmark of the bundled SDP solver against reference solvers on the
+// papers' problem shapes: QUARCH (19) and the LM step (22) at 4, 8, 16, 32, 64
+// views, and the DAQ pruning margin problem (11)+(13) at 8 views. The same
+// seeded instances are solved by every solver in one run. References
+// (--reference sdpa|dsdp|both, default both):
+//  - SDPA 7.3 (tests/sdp/sdpa_reference.h), single-threaded
+//    (setNumThreads(1)), epsilonStar = epsilonDash = --sdpa_epsilon;
+//  - DSDP 5.8 (tests/sdp/dsdp_reference.h), which runs in the calling thread
+//    (no worker threads), relative gap tolerance --dsdp_epsilon (comparable
+//    to SDPA's epsilonStar, see dsdp_reference.h).
+// Run with OPENBLAS_NUM_THREADS=1 so that their BLAS is single-threaded too.
 //
-// What is timed (no I/O on either side; SDPA's warnings to std::cout are
-// discarded, see ReferenceOptions::quiet):
+// What is timed (no I/O on any side; SDPA's warnings to std::cout are
+// discarded, see ReferenceOptions::quiet; DSDP prints nothing):
 //  - ours: SolveSdp(model), i.e. from the SdpModel to the answer, including
 //    our model conversion (log-det reformulation, cone form, equilibration);
 //  - SDPA: its own work only (initializeUpperTriangle, initializeSolve,
 //    solve), from the already linearised model; the data entry (SDPA object,
 //    block structure, inputElement calls) is timed apart (sdpa_in) and not
-//    counted.
-// Both as wall-clock time (ours_ms, sdpa_ms) and as CPU time of the process
-// (ours_cpu, sdpa_cpu; all threads). The headline speedup is by CPU time,
-// sdpa_cpu / ours_cpu: SDPA 7 hands its Schur complement to pthreads even with
-// one thread and waits for them (hundreds of context switches per solve), so
-// its wall-clock time on a shared, loaded machine is mostly scheduling
-// latency and swings 2-4x between runs; CPU time counts its work (including
-// the threads' creation) and not the wait. sp_wall is the wall-clock ratio.
-// Tolerances: ours the defaults (relative gap and feasibility 1e-8); SDPA
-// epsilonStar = epsilonDash = --sdpa_epsilon (default 1e-7, SDPA's own
-// default; 1e-8 matches our tolerance but SDPA then often ends "pdFEAS"
-// instead of "pdOPT" on the LM step). Prints a table and one final JSON line.
+//    counted;
+//  - DSDP: its own work only (DSDPSetup: its data analysis, scaling and
+//    Schur structure; DSDPSolve; DSDPComputeX: the X of its (P), from which
+//    it decides the solution type), from the already linearised model; the
+//    data entry (DSDPCreate, cones, objective, parameters, the packed data
+//    arrays) is timed apart (dsdp_in) and not counted; DSDPDestroy is not
+//    timed.
+// All as wall-clock time (ours_ms, sdpa_ms, dsdp_ms) and as CPU time of the
+// process (ours_cpu, sdpa_cpu, dsdp_cpu; all threads). The headline speedup
+// is by CPU time (ref_cpu / ours_cpu): SDPA 7 hands its Schur complement to
+// pthreads even with one thread and waits for them (hundreds of context
+// switches per solve), so its wall-clock time on a shared, loaded machine is
+// mostly scheduling latency and swings 2-4x between runs; CPU time counts its
+// work (including the threads' creation) and not the wait. DSDP is single-
+// threaded, so for it CPU ~ wall and both ratios are steady. sp_wall is the
+// wall-clock ratio. Tolerances: ours the defaults (relative gap and
+// feasibility 1e-8); SDPA epsilonStar = epsilonDash = --sdpa_epsilon (default
+// 1e-7, SDPA's own default; 1e-8 matches our tolerance but SDPA then often
+// ends "pdFEAS" instead of "pdOPT" on the LM step); DSDP --dsdp_epsilon
+// (default 1e-7, DSDP's own default below 100 variables). Prints a table
+// (per reference: time, cpu, data entry, speedup by CPU and by wall, status
+// agreement where the reference is confident, max relative objective
+// difference) and one final JSON line: the SDPA keys as before
+// (median_speedup_vs_reference, median_speedup_wall_vs_reference,
+// median_speedup_by_views, max_rel_objective_diff, reference; present when
+// SDPA is run), median_ms_ours, the DSDP keys (median_speedup_vs_dsdp,
+// median_speedup_wall_vs_dsdp, median_speedup_by_views_dsdp,
+// max_rel_objective_diff_dsdp; when DSDP is run) and "references" (the list
+// of references run).
 //
 //   build/bin/sdp_benchmark [--instances N] [--class quarch19,lm22,daq]
-//                           [--sdpa_epsilon E] [--ours_only] [--repeat R]
+//                           [--reference sdpa|dsdp|both] [--sdpa_epsilon E]
+//                           [--dsdp_epsilon E] [--ours_only] [--repeat R]
 // (default N = 40 per row, R = 3.) Each solver solves each instance R times
-// in a row and its time for the instance is the median of those R (both
-// sides alike: a single cold solve right after the other solver ran measures
+// in a row and its time for the instance is the median of those R (every
+// solver alike: a single cold solve right after another solver ran measures
 // mostly cache misses, ~2x on our side for the 4-view problems). The table
-// shows medians over the instances. --ours_only skips SDPA (profiling).
+// shows medians over the instances. --ours_only skips the references
+// (profiling).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -44,6 +70,9 @@
 #include "calib/util/timer.h"
 #include "tests/sdp/sdp_instances.h"
 #include "tests/sdp/sdpa_reference.h"
+#ifdef QUARCH_HAVE_DSDP
+#include "tests/sdp/dsdp_reference.h"
+#endif
 
 namespace quarch {
 namespace {
@@ -57,15 +86,28 @@ double Median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+// A reference solver: its name in the table / JSON and how it is called.
+struct Reference {
+  std::string name;         // "sdpa", "dsdp"
+  std::string description;  // for the JSON line
+  std::function<sdp_test::ReferenceResult(const SdpModel&)> solve;
+};
+
+// One row of the table, for one reference.
+struct RefRow {
+  // Wall-clock and process CPU times (ms) of the solve span, the data entry
+  // (wall), speedups by CPU time (headline) and by wall-clock time.
+  std::vector<double> ms, cpu_ms, in_ms, speedup, speedup_wall;
+  int agree = 0, confident = 0;
+  double max_rel_diff = 0.0;
+};
+
 struct Row {
   std::string cls;
   int views = 0;
-  // Wall-clock and process CPU times (ms), speedups by CPU time (headline)
-  // and by wall-clock time.
-  std::vector<double> ours_iters;
-  std::vector<double> ours_ms, ours_cpu_ms, ref_ms, ref_cpu_ms, ref_in_ms, speedup, speedup_wall;
-  int agree = 0, confident = 0, ours_ok = 0;
-  double max_rel_diff = 0.0;
+  std::vector<double> ours_iters, ours_ms, ours_cpu_ms;
+  int ours_ok = 0;
+  std::vector<RefRow> refs;  // parallel to the references run
 };
 
 int Main(int argc, char** argv) {
@@ -73,7 +115,12 @@ int Main(int argc, char** argv) {
   int repeat = 3;
   bool ours_only = false;
   std::string classes = "quarch19,lm22,daq";
-  sdp_test::ReferenceOptions ref_options;
+#ifdef QUARCH_HAVE_DSDP
+  std::string reference = "both";
+#else
+  std::string reference = "sdpa";
+#endif
+  sdp_test::ReferenceOptions sdpa_options, dsdp_options;
   for (int i = 1; i < argc; ++i) {
     const bool has_value = i + 1 < argc;
     if (std::strcmp(argv[i], "--instances") == 0 && has_value) {
@@ -82,8 +129,12 @@ int Main(int argc, char** argv) {
       repeat = std::max(1, std::atoi(argv[++i]));
     } else if (std::strcmp(argv[i], "--class") == 0 && has_value) {
       classes = argv[++i];
+    } else if (std::strcmp(argv[i], "--reference") == 0 && has_value) {
+      reference = argv[++i];
     } else if (std::strcmp(argv[i], "--sdpa_epsilon") == 0 && has_value) {
-      ref_options.epsilon = std::atof(argv[++i]);
+      sdpa_options.epsilon = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--dsdp_epsilon") == 0 && has_value) {
+      dsdp_options.epsilon = std::atof(argv[++i]);
     } else if (std::strcmp(argv[i], "--ours_only") == 0) {
       ours_only = true;
     } else {
@@ -91,23 +142,53 @@ int Main(int argc, char** argv) {
       return 1;
     }
   }
+  if (reference != "sdpa" && reference != "dsdp" && reference != "both") {
+    std::fprintf(stderr, "--reference must be sdpa, dsdp or both (got %s)\n", reference.c_str());
+    return 1;
+  }
+  std::vector<Reference> refs;
+  if (!ours_only && (reference == "sdpa" || reference == "both")) {
+    char desc[128];
+    std::snprintf(desc, sizeof(desc), "SDPA 7.3 (epsilon %g, 1 thread, solve only)",
+                  sdpa_options.epsilon);
+    refs.push_back({"sdpa", desc, [sdpa_options](const SdpModel& m) {
+                      return sdp_test::SolveWithSdpa(m, sdpa_options);
+                    }});
+  }
+  if (!ours_only && (reference == "dsdp" || reference == "both")) {
+#ifdef QUARCH_HAVE_DSDP
+    char desc[160];
+    std::snprintf(desc, sizeof(desc),
+                  "DSDP 5.8 (gap tolerance %g, single-threaded, setup + solve + X only)",
+                  dsdp_options.epsilon);
+    refs.push_back({"dsdp", desc, [dsdp_options](const SdpModel& m) {
+                      return sdp_test::SolveWithDsdp(m, dsdp_options);
+                    }});
+#else
+    std::fprintf(stderr, "built without DSDP (libdsdp-dev not found): use --reference sdpa\n");
+    return 1;
+#endif
+  }
   auto wanted = [&](const std::string& cls) {
     return ("," + classes + ",").find("," + cls + ",") != std::string::npos;
   };
   std::vector<Row> rows;
-  std::map<std::string, std::vector<double>> pooled, pooled_wall;
-  double max_rel_diff = 0.0;
+  // Per reference, per class: the per-instance speedups pooled over views.
+  std::vector<std::map<std::string, std::vector<double>>> pooled(refs.size()),
+      pooled_wall(refs.size());
+  std::vector<double> max_rel_diff(refs.size(), 0.0);
   auto run = [&](const std::string& cls, int views, auto make, auto to_obj, auto scale_of) {
     if (!wanted(cls)) return;
     Row row;
     row.cls = cls;
     row.views = views;
+    row.refs.resize(refs.size());
     Rng rng(1000 + views + 7 * cls.size());
     for (int t = 0; t < instances; ++t) {
       const SdpModel model = make(rng, views, t);
       const SdpModel lin = LinearizeLogDet(model);
       // Each solver solves the instance `repeat` times in a row; its time is
-      // the median of those solves (both sides alike).
+      // the median of those solves (every solver alike).
       SdpResult ours;
       std::vector<double> wall_r, cpu_r;
       for (int r = 0; r < repeat; ++r) {
@@ -122,48 +203,61 @@ int Main(int argc, char** argv) {
       row.ours_cpu_ms.push_back(cpu_ours);
       row.ours_iters.push_back(ours.iterations);
       if (ours.usable()) ++row.ours_ok;
-      if (ours_only) continue;
-      sdp_test::ReferenceResult ref;
-      std::vector<double> ref_in_r, ref_wall_r, ref_cpu_r;
-      for (int r = 0; r < repeat; ++r) {
-        ref = sdp_test::SolveWithSdpa(lin, ref_options);
-        ref_in_r.push_back(ref.input_ms);
-        ref_wall_r.push_back(ref.solve_ms);
-        ref_cpu_r.push_back(ref.solve_cpu_ms);
-      }
-      const double ref_wall = Median(ref_wall_r), ref_cpu = Median(ref_cpu_r);
-      row.ref_in_ms.push_back(Median(ref_in_r));
-      row.ref_ms.push_back(ref_wall);
-      row.ref_cpu_ms.push_back(ref_cpu);
-      row.speedup.push_back(ref_cpu / std::max(cpu_ours, 1e-6));
-      row.speedup_wall.push_back(ref_wall / std::max(t_ours, 1e-6));
-      pooled[cls].push_back(row.speedup.back());
-      pooled_wall[cls].push_back(row.speedup_wall.back());
-      if (ref.confident) {
-        ++row.confident;
-        const SdpStatus os = ours.usable() ? SdpStatus::kSolved : ours.status;
-        if (os == ref.status) ++row.agree;
-        if (os == SdpStatus::kSolved && ref.status == SdpStatus::kSolved) {
-          const double a = ours.objective, b = to_obj(ref.objective);
-          const double d = std::abs(a - b) / std::max({std::abs(a), std::abs(b), scale_of(model)});
-          row.max_rel_diff = std::max(row.max_rel_diff, d);
+      for (size_t k = 0; k < refs.size(); ++k) {
+        RefRow& rr = row.refs[k];
+        sdp_test::ReferenceResult ref;
+        std::vector<double> ref_in_r, ref_wall_r, ref_cpu_r;
+        for (int r = 0; r < repeat; ++r) {
+          ref = refs[k].solve(lin);
+          ref_in_r.push_back(ref.input_ms);
+          ref_wall_r.push_back(ref.solve_ms);
+          ref_cpu_r.push_back(ref.solve_cpu_ms);
+        }
+        const double ref_wall = Median(ref_wall_r), ref_cpu = Median(ref_cpu_r);
+        rr.in_ms.push_back(Median(ref_in_r));
+        rr.ms.push_back(ref_wall);
+        rr.cpu_ms.push_back(ref_cpu);
+        rr.speedup.push_back(ref_cpu / std::max(cpu_ours, 1e-6));
+        rr.speedup_wall.push_back(ref_wall / std::max(t_ours, 1e-6));
+        pooled[k][cls].push_back(rr.speedup.back());
+        pooled_wall[k][cls].push_back(rr.speedup_wall.back());
+        if (ref.confident) {
+          ++rr.confident;
+          const SdpStatus os = ours.usable() ? SdpStatus::kSolved : ours.status;
+          if (os == ref.status) ++rr.agree;
+          if (os == SdpStatus::kSolved && ref.status == SdpStatus::kSolved) {
+            const double a = ours.objective, b = to_obj(ref.objective);
+            const double d =
+                std::abs(a - b) / std::max({std::abs(a), std::abs(b), scale_of(model)});
+            rr.max_rel_diff = std::max(rr.max_rel_diff, d);
+          }
         }
       }
     }
-    max_rel_diff = std::max(max_rel_diff, row.max_rel_diff);
     double mean_iters = 0.0;
     for (double v : row.ours_iters) mean_iters += v / row.ours_iters.size();
-    std::printf("%-9s %5d %4d %5.1f %8.3f %8.3f %8.3f %8.3f %7.3f %8.1f %8.1f %6d/%-4d %6d/%-4d %10.2e\n",
-                cls.c_str(), views, instances, mean_iters, Median(row.ours_ms), Median(row.ours_cpu_ms),
-                Median(row.ref_ms), Median(row.ref_cpu_ms), Median(row.ref_in_ms),
-                Median(row.speedup), Median(row.speedup_wall), row.ours_ok, instances, row.agree,
-                row.confident, row.max_rel_diff);
+    std::printf("%-9s %5d %4d %5.1f %8.3f %8.3f %6d/%-4d", cls.c_str(), views, instances,
+                mean_iters, Median(row.ours_ms), Median(row.ours_cpu_ms), row.ours_ok, instances);
+    for (size_t k = 0; k < refs.size(); ++k) {
+      const RefRow& rr = row.refs[k];
+      max_rel_diff[k] = std::max(max_rel_diff[k], rr.max_rel_diff);
+      std::printf(" | %8.3f %8.3f %7.3f %8.1f %8.1f %6d/%-4d %10.2e", Median(rr.ms),
+                  Median(rr.cpu_ms), Median(rr.in_ms), Median(rr.speedup), Median(rr.speedup_wall),
+                  rr.agree, rr.confident, rr.max_rel_diff);
+    }
+    std::printf("\n");
     std::fflush(stdout);
     rows.push_back(row);
   };
-  std::printf("%-9s %5s %4s %5s %8s %8s %8s %8s %7s %8s %8s %11s %11s %10s\n", "class", "views", "n",
-              "iters", "ours_ms", "ours_cpu", "sdpa_ms", "sdpa_cpu", "sdpa_in", "speedup", "sp_wall",
-              "ours_solved", "status_agr", "max_relobj");
+  std::printf("%-9s %5s %4s %5s %8s %8s %11s", "class", "views", "n", "iters", "ours_ms",
+              "ours_cpu", "ours_solved");
+  for (const Reference& ref : refs) {
+    const std::string& n = ref.name;
+    std::printf(" | %8s %8s %7s %8s %8s %11s %10s", (n + "_ms").c_str(), (n + "_cpu").c_str(),
+                (n + "_in").c_str(), ("sp_" + n).c_str(), ("spw_" + n).c_str(),
+                ("agr_" + n).c_str(), ("relobj_" + n).c_str());
+  }
+  std::printf("\n");
   auto log2det = [](double v) { return 2.0 * std::log(-v); };
   auto ident = [](double v) { return v; };
   auto floor_scale = [](const SdpModel&) { return 1e-3; };
@@ -185,32 +279,66 @@ int Main(int argc, char** argv) {
       [](Rng& rng, int v, int t) { return MarginModel(sdp_test::DaqModel(rng, v, t % 2 == 0)); },
       ident, floor_scale);
 
-  std::printf("{\"median_speedup_vs_reference\": {");
-  bool first = true;
-  for (const auto& kv : pooled) {
-    std::printf("%s\"%s\": %.2f", first ? "" : ", ", kv.first.c_str(), Median(kv.second));
-    first = false;
+  // The final JSON line.
+  auto by_class = [](const std::map<std::string, std::vector<double>>& m) {
+    std::string out = "{";
+    bool first = true;
+    char buf[96];
+    for (const auto& kv : m) {
+      std::snprintf(buf, sizeof(buf), "%s\"%s\": %.2f", first ? "" : ", ", kv.first.c_str(),
+                    Median(kv.second));
+      out += buf;
+      first = false;
+    }
+    return out + "}";
+  };
+  auto by_views = [&](size_t k) {
+    std::string out = "{";
+    char buf[96];
+    for (size_t i = 0; i < rows.size(); ++i) {
+      std::snprintf(buf, sizeof(buf), "%s\"%s_%d\": %.2f", i ? ", " : "", rows[i].cls.c_str(),
+                    rows[i].views, Median(rows[i].refs[k].speedup));
+      out += buf;
+    }
+    return out + "}";
+  };
+  std::string json = "{";
+  for (size_t k = 0; k < refs.size(); ++k) {
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), "%.3e", max_rel_diff[k]);
+    if (refs[k].name == "sdpa") {
+      // The keys of the SDPA-only benchmark, unchanged.
+      json += "\"median_speedup_vs_reference\": " + by_class(pooled[k]) +
+              ", \"median_speedup_wall_vs_reference\": " + by_class(pooled_wall[k]) +
+              ", \"median_speedup_by_views\": " + by_views(k) + ", ";
+    } else {
+      json += "\"median_speedup_vs_" + refs[k].name + "\": " + by_class(pooled[k]) +
+              ", \"median_speedup_wall_vs_" + refs[k].name + "\": " + by_class(pooled_wall[k]) +
+              ", \"median_speedup_by_views_" + refs[k].name + "\": " + by_views(k) +
+              ", \"max_rel_objective_diff_" + refs[k].name + "\": " + buf + ", ";
+    }
   }
-  std::printf("}, \"median_speedup_wall_vs_reference\": {");
-  first = true;
-  for (const auto& kv : pooled_wall) {
-    std::printf("%s\"%s\": %.2f", first ? "" : ", ", kv.first.c_str(), Median(kv.second));
-    first = false;
+  json += "\"median_ms_ours\": {";
+  for (size_t i = 0; i < rows.size(); ++i) {
+    char buf[96];
+    std::snprintf(buf, sizeof(buf), "%s\"%s_%d\": %.4f", i ? ", " : "", rows[i].cls.c_str(),
+                  rows[i].views, Median(rows[i].ours_ms));
+    json += buf;
   }
-  std::printf("}, \"median_speedup_by_views\": {");
-  first = true;
-  for (const Row& r : rows) {
-    std::printf("%s\"%s_%d\": %.2f", first ? "" : ", ", r.cls.c_str(), r.views, Median(r.speedup));
-    first = false;
+  json += "}";
+  for (size_t k = 0; k < refs.size(); ++k) {
+    if (refs[k].name != "sdpa") continue;
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), "%.3e", max_rel_diff[k]);
+    json += std::string(", \"max_rel_objective_diff\": ") + buf + ", \"reference\": \"" +
+            refs[k].description + "\"";
   }
-  std::printf("}, \"median_ms_ours\": {");
-  first = true;
-  for (const Row& r : rows) {
-    std::printf("%s\"%s_%d\": %.4f", first ? "" : ", ", r.cls.c_str(), r.views, Median(r.ours_ms));
-    first = false;
+  json += ", \"references\": [";
+  for (size_t k = 0; k < refs.size(); ++k) {
+    json += (k ? ", \"" : "\"") + refs[k].description + "\"";
   }
-  std::printf("}, \"max_rel_objective_diff\": %.3e, \"reference\": \"SDPA 7.3 (epsilon %g, 1 thread, "
-              "solve only)\"}\n", max_rel_diff, ref_options.epsilon);
+  json += "]}";
+  std::printf("%s\n", json.c_str());
   return 0;
 }
 
