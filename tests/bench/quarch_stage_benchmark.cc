@@ -1,25 +1,36 @@
 // The whole QUARCH*M self-calibration stage (SelfCalibrate with method
 // quarch_star_m: normalisation and sign correction, QUARCH plane (19),
 // constrained LM (22), DIAC and upgrade) on the bundled SDP solver against the
-// same stage with SDPA (the reference solver of the SDP issue,
-// tests/bench/sdpa_sdp_solver.h) swapped in through
-// SelfCalibrationOptions::sdp_solver; everything else is the same code. One
-// run, the same seeded instances of the paper's synthetic protocol
-// (tests/bench/synthetic_projective_instance.h, as quarch_benchmark), both
-// solvers single-threaded, in alternating order per instance.
+// same stage with a reference SDP solver swapped in through
+// SelfCalibrationOptions::sdp_solver; everything else is the same code.
+// References (--reference sdpa|dsdp|both, default both): SDPA 7.3
+// (tests/bench/sdpa_sdp_solver.h, the reference of the SDP issue) and DSDP
+// 5.8 (tests/bench/dsdp_sdp_solver.h, single-threaded). One run, the same
+// seeded instances of the paper's synthetic protocol
+// (tests/bench/synthetic_projective_instance.h, as quarch_benchmark), all
+// solvers single-threaded, in alternating order per instance (bundled first,
+// then the references; reversed on odd trials).
 //
-// Prints per view count: per-stage medians (wall seconds) for both, the
-// median whole-stage wall and process CPU time, and the median per-instance
-// speedups (SDPA time / bundled time), by wall time and by CPU time (SDPA 7
-// runs its Schur complement in a worker thread it waits for, so on a loaded
-// machine its wall time includes scheduling latency: the CPU ratio is the
-// steadier one; both are printed; sdp_spd: wall-time speedup of the stages
-// that solve SDPs, quarch_plane + affine), status agreement and the largest relative difference of K
-// (||K_sdpa - K_bundled||_F / ||K_bundled||_F, over the instances where both
-// succeed); then one final JSON line.
+// Prints per view count: per-stage medians (wall seconds) for each solver,
+// the median whole-stage wall and process CPU time, and the median
+// per-instance speedups (reference time / bundled time), by wall time and by
+// CPU time (SDPA 7 runs its Schur complement in a worker thread it waits for,
+// so on a loaded machine its wall time includes scheduling latency: the CPU
+// ratio is the steadier one; DSDP runs in the calling thread, CPU ~ wall;
+// both are printed; sdp_spd: wall-time speedup of the stages that solve SDPs,
+// quarch_plane + affine), status agreement with the bundled run and the
+// largest relative difference of K (||K_ref - K_bundled||_F / ||K_bundled||_F,
+// over the instances where both succeed); then one final JSON line: per row
+// the SDPA keys as before (median_stage_s_sdpa, median_speedup,
+// speedup_of_medians, median_cpu_speedup, median_sdp_stages_speedup,
+// success_sdpa, status_agree, max_rel_K_diff) and the same with a _dsdp
+// suffix for DSDP (median_stage_s_dsdp, median_speedup_dsdp, ...,
+// success_dsdp); top level max_rel_K_diff (SDPA), max_rel_K_diff_dsdp and
+// "references".
 //
 //   OPENBLAS_NUM_THREADS=1 build/bin/quarch_stage_benchmark
 //       [--views 4,8,16,32,64] [--trials 10] [--noise 1] [--seed 1]
+//       [--reference sdpa|dsdp|both]
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -36,6 +47,9 @@
 #include "tests/bench/bench_util.h"
 #include "tests/bench/sdpa_sdp_solver.h"
 #include "tests/bench/synthetic_projective_instance.h"
+#ifdef QUARCH_HAVE_DSDP
+#include "tests/bench/dsdp_sdp_solver.h"
+#endif
 
 namespace quarch {
 namespace {
@@ -71,11 +85,39 @@ SelfCalibrationResult TimedSelfCalibrate(const ProjectiveReconstruction& rec,
   return r;
 }
 
+// A reference solver run in place of the bundled one, and its statistics
+// for one view count.
+struct Reference {
+  std::string name;  // "sdpa", "dsdp"
+  SdpSolverFunction solver;
+};
+
+struct RefStats {
+  Timings t;
+  std::vector<double> speedup, cpu_speedup, sdp_stage_speedup;
+  int ok = 0, agree = 0;
+  double max_dk = 0.0;
+};
+
+// The stages that solve SDPs (quarch_plane, affine), wall time.
+double SdpStageSeconds(const SelfCalibrationResult& r) {
+  double sec = 0.0;
+  for (const auto& st : r.stages) {
+    if (st.name == "quarch_plane" || st.name == "affine") sec += st.seconds;
+  }
+  return sec;
+}
+
 int Run(int argc, char** argv) {
   std::vector<int> views = {4, 8, 16, 32, 64};
   int trials = 10;
   double sigma = 1.0;
   uint64_t seed = 1;
+#ifdef QUARCH_HAVE_DSDP
+  std::string reference = "both";
+#else
+  std::string reference = "sdpa";
+#endif
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") {
@@ -87,77 +129,104 @@ int Run(int argc, char** argv) {
       sigma = std::stod(v);
     } else if (k == "--seed") {
       seed = std::stoull(v);
+    } else if (k == "--reference") {
+      reference = v;
     } else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
     }
   }
-  std::printf("QUARCH*M whole stage, bundled SDP solver vs SDPA swapped in; noise %.2f px, "
+  if (argc % 2 == 0) {
+    std::fprintf(stderr, "flag %s without a value\n", argv[argc - 1]);
+    return 1;
+  }
+  if (reference != "sdpa" && reference != "dsdp" && reference != "both") {
+    std::fprintf(stderr, "--reference must be sdpa, dsdp or both (got %s)\n", reference.c_str());
+    return 1;
+  }
+  std::vector<Reference> refs;
+  if (reference == "sdpa" || reference == "both") refs.push_back({"sdpa", sdp_test::SdpaSdpSolver()});
+  if (reference == "dsdp" || reference == "both") {
+#ifdef QUARCH_HAVE_DSDP
+    refs.push_back({"dsdp", sdp_test::DsdpSdpSolver()});
+#else
+    std::fprintf(stderr, "built without DSDP (libdsdp-dev not found): use --reference sdpa\n");
+    return 1;
+#endif
+  }
+  std::string names;
+  for (const Reference& r : refs) names += (names.empty() ? "" : ", ") + r.name;
+  std::printf("QUARCH*M whole stage, bundled SDP solver vs %s swapped in; noise %.2f px, "
               "%d trials per row\n",
-              sigma, trials);
+              names.c_str(), sigma, trials);
   std::printf("%-7s %5s %4s %9s %9s %9s %9s %9s %9s %6s %8s %8s %8s %8s %8s %10s\n", "solver",
               "views", "n", "sign_s", "plane_s", "affine_s", "metric_s", "total_s", "cpu_s", "SDPs",
               "speedup", "cpu_spd", "sdp_spd", "success", "agree", "max_dK");
   std::ostringstream json;
-  json << "{\"noise\": " << sigma << ", \"trials\": " << trials << ", \"rows\": [";
-  double overall_max_dk = 0.0;
+  json << "{\"noise\": " << sigma << ", \"trials\": " << trials << ", \"references\": [";
+  for (size_t k = 0; k < refs.size(); ++k) json << (k ? ", " : "") << "\"" << refs[k].name << "\"";
+  json << "], \"rows\": [";
+  std::vector<double> overall_max_dk(refs.size(), 0.0);
   for (size_t vi = 0; vi < views.size(); ++vi) {
     const int nv = views[vi];
-    Timings ours, ref;
-    std::vector<double> speedup, cpu_speedup, sdp_stage_speedup;
-    int n = 0, ours_ok = 0, ref_ok = 0, agree = 0;
-    double max_dk = 0.0;
+    Timings ours;
+    std::vector<RefStats> rs(refs.size());
+    int n = 0, ours_ok = 0;
     for (int t = 0; t < trials; ++t) {
       const SyntheticProjectiveInstance inst = MakeSyntheticProjectiveInstance(nv, sigma, seed, t);
       if (!inst.ok) continue;
       ++n;
       SelfCalibrationOptions o;
       o.method = SelfCalibrationMethod::kQuarchStarM;
-      SelfCalibrationOptions os = o;
-      os.sdp_solver = sdp_test::SdpaSdpSolver();
-      SelfCalibrationResult a, b;
+      // Order: bundled, then the references (reversed on odd trials).
+      SelfCalibrationResult a;
+      std::vector<SelfCalibrationResult> b(refs.size());
+      auto run_ref = [&](size_t k) {
+        SelfCalibrationOptions os = o;
+        os.sdp_solver = refs[k].solver;
+        b[k] = TimedSelfCalibrate(inst.rec, os, &rs[k].t);
+      };
       if (t % 2 == 0) {
         a = TimedSelfCalibrate(inst.rec, o, &ours);
-        b = TimedSelfCalibrate(inst.rec, os, &ref);
+        for (size_t k = 0; k < refs.size(); ++k) run_ref(k);
       } else {
-        b = TimedSelfCalibrate(inst.rec, os, &ref);
+        for (size_t k = refs.size(); k-- > 0;) run_ref(k);
         a = TimedSelfCalibrate(inst.rec, o, &ours);
       }
-      speedup.push_back(b.total_seconds / std::max(a.total_seconds, 1e-9));
-      cpu_speedup.push_back(ref.cpu.back() / std::max(ours.cpu.back(), 1e-9));
-      // The stages that solve SDPs (quarch_plane, affine), wall time.
-      auto sdp_stages = [](const SelfCalibrationResult& r) {
-        double sec = 0.0;
-        for (const auto& st : r.stages) {
-          if (st.name == "quarch_plane" || st.name == "affine") sec += st.seconds;
-        }
-        return sec;
-      };
-      sdp_stage_speedup.push_back(sdp_stages(b) / std::max(sdp_stages(a), 1e-9));
       ours_ok += a.success();
-      ref_ok += b.success();
-      agree += a.status == b.status;
-      if (a.success() && b.success()) {
-        max_dk = std::max(max_dk, (b.K - a.K).norm() / a.K.norm());
+      for (size_t k = 0; k < refs.size(); ++k) {
+        RefStats& r = rs[k];
+        r.speedup.push_back(b[k].total_seconds / std::max(a.total_seconds, 1e-9));
+        r.cpu_speedup.push_back(r.t.cpu.back() / std::max(ours.cpu.back(), 1e-9));
+        r.sdp_stage_speedup.push_back(SdpStageSeconds(b[k]) /
+                                      std::max(SdpStageSeconds(a), 1e-9));
+        r.ok += b[k].success();
+        r.agree += a.status == b[k].status;
+        if (a.success() && b[k].success()) {
+          r.max_dk = std::max(r.max_dk, (b[k].K - a.K).norm() / a.K.norm());
+        }
       }
     }
-    overall_max_dk = std::max(overall_max_dk, max_dk);
-    auto print = [&](const char* name, const Timings& tm, int ok, bool with_ratio) {
+    auto print = [&](const char* name, const Timings& tm, int ok, const RefStats* r) {
       std::printf("%-7s %5d %4d", name, nv, n);
       for (const char* s : kStages) {
         const auto it = tm.stage.find(s);
         std::printf(" %9.5f", it == tm.stage.end() ? 0.0 : Median(it->second));
       }
       std::printf(" %9.5f %9.5f %6.1f", Median(tm.total), Median(tm.cpu), Median(tm.sdp_count));
-      if (with_ratio) {
-        std::printf(" %8.1f %8.1f %8.1f %5d/%-3d %4d/%-3d %10.2e\n", Median(speedup),
-                    Median(cpu_speedup), Median(sdp_stage_speedup), ok, n, agree, n, max_dk);
+      if (r != nullptr) {
+        std::printf(" %8.1f %8.1f %8.1f %5d/%-3d %4d/%-3d %10.2e\n", Median(r->speedup),
+                    Median(r->cpu_speedup), Median(r->sdp_stage_speedup), ok, n, r->agree, n,
+                    r->max_dk);
       } else {
         std::printf(" %8s %8s %8s %5d/%-3d\n", "", "", "", ok, n);
       }
     };
-    print("bundled", ours, ours_ok, false);
-    print("sdpa", ref, ref_ok, true);
+    print("bundled", ours, ours_ok, nullptr);
+    for (size_t k = 0; k < refs.size(); ++k) {
+      print(refs[k].name.c_str(), rs[k].t, rs[k].ok, &rs[k]);
+      overall_max_dk[k] = std::max(overall_max_dk[k], rs[k].max_dk);
+    }
     std::fflush(stdout);
     auto stage_json = [&](const Timings& tm) {
       std::ostringstream o;
@@ -169,21 +238,37 @@ int Run(int argc, char** argv) {
         o << (first ? "" : ", ") << "\"" << s << "\": " << Median(it->second);
         first = false;
       }
-      o << ", \"total\": " << Median(tm.total) << ", \"total_cpu\": " << Median(tm.cpu) << "}";
+      o << (first ? "" : ", ") << "\"total\": " << Median(tm.total)
+        << ", \"total_cpu\": " << Median(tm.cpu) << "}";
       return o.str();
     };
     json << (vi ? ", " : "") << "{\"views\": " << nv << ", \"instances\": " << n
-         << ", \"median_stage_s_bundled\": " << stage_json(ours)
-         << ", \"median_stage_s_sdpa\": " << stage_json(ref)
-         << ", \"median_speedup\": " << Median(speedup)
-         << ", \"speedup_of_medians\": " << Median(ref.total) / Median(ours.total)
-         << ", \"median_cpu_speedup\": " << Median(cpu_speedup)
-         << ", \"median_sdp_stages_speedup\": " << Median(sdp_stage_speedup)
-         << ", \"median_sdps\": " << Median(ours.sdp_count)
-         << ", \"success_bundled\": " << ours_ok << ", \"success_sdpa\": " << ref_ok
-         << ", \"status_agree\": " << agree << ", \"max_rel_K_diff\": " << max_dk << "}";
+         << ", \"median_stage_s_bundled\": " << stage_json(ours);
+    for (size_t k = 0; k < refs.size(); ++k) {
+      const RefStats& r = rs[k];
+      // SDPA keeps the keys of the SDPA-only benchmark; DSDP's get a suffix.
+      const std::string sfx = refs[k].name == "sdpa" ? "" : "_" + refs[k].name;
+      json << ", \"median_stage_s_" << refs[k].name << "\": " << stage_json(r.t)
+           << ", \"median_speedup" << sfx << "\": " << Median(r.speedup)
+           << ", \"speedup_of_medians" << sfx << "\": " << Median(r.t.total) / Median(ours.total)
+           << ", \"median_cpu_speedup" << sfx << "\": " << Median(r.cpu_speedup)
+           << ", \"median_sdp_stages_speedup" << sfx << "\": " << Median(r.sdp_stage_speedup);
+    }
+    json << ", \"median_sdps\": " << Median(ours.sdp_count) << ", \"success_bundled\": " << ours_ok;
+    for (size_t k = 0; k < refs.size(); ++k) {
+      const RefStats& r = rs[k];
+      const std::string sfx = refs[k].name == "sdpa" ? "" : "_" + refs[k].name;
+      json << ", \"success_" << refs[k].name << "\": " << r.ok << ", \"status_agree" << sfx
+           << "\": " << r.agree << ", \"max_rel_K_diff" << sfx << "\": " << r.max_dk;
+    }
+    json << "}";
   }
-  json << "], \"max_rel_K_diff\": " << overall_max_dk << "}";
+  json << "]";
+  for (size_t k = 0; k < refs.size(); ++k) {
+    const std::string sfx = refs[k].name == "sdpa" ? "" : "_" + refs[k].name;
+    json << ", \"max_rel_K_diff" << sfx << "\": " << overall_max_dk[k];
+  }
+  json << "}";
   std::printf("%s\n", json.str().c_str());
   return 0;
 }
