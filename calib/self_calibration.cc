@@ -87,6 +87,7 @@ bool IsPlausibleK(const Eigen::Matrix3d& K, const SelfCalibrationOptions& option
 
 bool SelfCalibrationOptions::Check() const {
   return multistart_max_relative_skew >= 0 && multistart_max_aspect_ratio >= 1 &&
+         multistart_chirality_slack >= 0 &&
          sign_correction.Check() && quarch_plane.Check() && lm.Check() && constrained_lm.Check();
 }
 
@@ -352,6 +353,27 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     int best_rank = -1;
     int total_sdps = 0, runs = 0;
     ConstrainedLmSummary best_s;
+    std::vector<Eigen::Vector3d> candidate_x;
+    std::vector<ConstrainedLmSummary> candidate_s;
+    // The fraction of the sign-corrected points on the minority side of the
+    // plane (x, 1) of the QUARCH frame: the points behind the cameras in the
+    // metric reconstruction from that plane, once the mirror ambiguity is
+    // resolved by the majority (as below). The true plane at infinity leaves
+    // every sign-corrected point on one side (which side, relative to the
+    // algebraic null spaces N(P_i), depends on the sign of the determinant of
+    // the unknown projective frame, so only the split counts). 0 without
+    // points.
+    auto behind_fraction = [&](const Eigen::Vector3d& v) {
+      if (Xc.empty()) return 0.0;
+      const Eigen::Vector4d pi = HQ.transpose() * Eigen::Vector4d(v(0), v(1), v(2), 1.0);
+      size_t negative = 0, positive = 0;
+      for (const auto& X : Xc) {
+        const double side = pi.dot(X);
+        negative += side < 0;
+        positive += side > 0;
+      }
+      return static_cast<double>(std::min(negative, positive)) / Xc.size();
+    };
     // The unconstrained LM from xs: true (and *s filled, *xs moved) if it
     // converges inside the QUARCH set. Such a point is an interior stationary
     // point, i.e. a KKT point of the constrained problem too.
@@ -394,37 +416,80 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       if (s.termination_type == TerminationType::kFailure && s.iterations == 0) continue;
       if (s.termination_type == TerminationType::kNoConvergence) continue;
       const DiacResult dr = diac_at(xs);
-      // Rank: 2 = DIAC positive definite and K plausible (|skew| / fx and the
-      // aspect ratio within the multistart_* bounds: a loose prior used only
-      // to choose between minima; with noise a wrong minimum can have the
-      // lower cost), 1 = DIAC positive definite, 0 = neither.
-      const int rank = !dr.success() ? 0 : IsPlausibleK(dr.K, options) ? 2 : 1;
-      if (rank > best_rank || (rank == best_rank && s.final_cost < best)) {
-        best = s.final_cost;
+      MultistartCandidate c;
+      c.start = k;
+      c.plane = NormalizedPlane(HQ.transpose() * Eigen::Vector4d(xs(0), xs(1), xs(2), 1.0), Pc[0]);
+      c.cost = s.final_cost;
+      c.diac_positive_definite = dr.success();
+      if (dr.success()) {
+        c.K = T.inverse() * dr.K;
+        c.K /= c.K(2, 2);
+      }
+      // |skew| / fx and the aspect ratio within the multistart_* bounds
+      // (normalised coordinates).
+      c.plausible = dr.success() && IsPlausibleK(dr.K, options);
+      c.behind_fraction = behind_fraction(xs);
+      result.multistart_candidates.push_back(c);
+      candidate_x.push_back(xs);
+      candidate_s.push_back(s);
+    }
+    // The choice among the minima. With noise a wrong minimum of (18) can
+    // have the lower cost (and a K that looks fine), so the cost alone does
+    // not choose. In order:
+    //  1. the DIAC is positive definite (else there is no K);
+    //  2. chirality: the fewest points behind the cameras in the metric
+    //     reconstruction (the sign-corrected points on the far side of the
+    //     plane from the centres), up to multistart_chirality_slack of the
+    //     points (outliers, points near infinity). Real points are in front
+    //     of the cameras that see them; the true plane at infinity leaves
+    //     them all on the centres' side, a wrong plane that cuts through the
+    //     scene puts some behind. (A physical constraint, so before the prior
+    //     on K.) Without points this criterion is void.
+    //  3. K plausible (|skew| and aspect, a loose prior);
+    //  4. the lowest cost.
+    double min_behind = std::numeric_limits<double>::infinity();
+    for (const auto& c : result.multistart_candidates)
+      if (c.diac_positive_definite) min_behind = std::min(min_behind, c.behind_fraction);
+    const double chirality_limit = min_behind + options.multistart_chirality_slack;
+    // Rank: 0 = no K, 1 = K, but more points behind than chirality_limit,
+    // 2 = chiral, K implausible, 3 = chiral and plausible.
+    auto rank_of = [&](const MultistartCandidate& c) {
+      if (!c.diac_positive_definite) return 0;
+      if (!(c.behind_fraction <= chirality_limit)) return 1;
+      return c.plausible ? 3 : 2;
+    };
+    for (size_t c = 0; c < candidate_x.size(); ++c) {
+      const int rank = rank_of(result.multistart_candidates[c]);
+      if (rank > best_rank || (rank == best_rank && candidate_s[c].final_cost < best)) {
+        best = candidate_s[c].final_cost;
         best_rank = rank;
         best_pd = rank >= 1;
-        best_s = s;
-        x = xs;
+        best_s = candidate_s[c];
+        x = candidate_x[c];
+        result.multistart_chosen = static_cast<int>(c);
       }
     }
-    // Fallback (beyond the paper, see linear_daq.h): no minimum of (18) gave
-    // a plausible K. Near-degenerate projective reconstructions (scenes of
-    // walls) put the modulus minima off; the plane of the linear DAQ with
-    // weak priors (f ~ image size, principal point ~ centre, skew ~ 0,
-    // aspect ~ 1) is kept instead if its K is plausible. The metric bundle
+    // Fallback (beyond the paper, see linear_daq.h): the chosen minimum of
+    // (18) has no plausible K. Near-degenerate projective reconstructions
+    // (scenes of walls) put the modulus minima off; the plane of the linear
+    // DAQ with weak priors (f ~ image size, principal point ~ centre, skew ~
+    // 0, aspect ~ 1) is kept instead if its K is plausible and it is chiral
+    // (no more points behind than chirality_limit). The metric bundle
     // adjustment then refines every intrinsic freely.
     std::string fallback_message;
     bool used_fallback = false;
-    if (std::isfinite(best) && best_rank < 2 && options.multistart_linear_daq_fallback) {
+    if (std::isfinite(best) && best_rank < 3 && options.multistart_linear_daq_fallback) {
       const LinearDaqResult daq = EstimateLinearDaqWithPriors(subset(Pc));
       if (daq.success) {
         const Eigen::Vector4d q = sQ * HQinvT * daq.plane_at_infinity;
         if (std::abs(q(3)) > 1e-12 * q.norm()) {
           const Eigen::Vector3d xd = q.head<3>() / q(3);
           const DiacResult dr = diac_at(xd);
-          if (dr.success() && IsPlausibleK(dr.K, options)) {
+          if (dr.success() && IsPlausibleK(dr.K, options) &&
+              behind_fraction(xd) <= std::max(chirality_limit, 0.0)) {
             x = xd;
-            best_rank = 2;
+            best_rank = 3;
+            result.multistart_chosen = -1;
             used_fallback = true;
             best_s.final_cost = cost.Cost(xd);
             best_s.min_lmi_eigenvalue =
@@ -450,10 +515,12 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
       result.min_lmi_eigenvalue_iterates = best_s.min_lmi_eigenvalue;
       opt_message = StrCat("multistart constrained LM (22): ", runs, " starts, ", total_sdps,
                            " SDPs; kept cost ", best_s.final_cost,
-                           best_rank == 2 && fallback_message.empty()
+                           best_rank == 3 && fallback_message.empty()
                                ? " (DIAC positive definite, K plausible)"
                            : best_pd ? " (DIAC positive definite)"
                                      : " (no DIAC positive definite)",
+                           StrCat("; ", 100.0 * (std::isfinite(min_behind) ? min_behind : 0.0),
+                                  "% of the points behind the cameras at best"),
                            fallback_message);
       result.used_linear_daq_fallback = used_fallback;
     }

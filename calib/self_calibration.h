@@ -86,11 +86,18 @@ struct SelfCalibrationOptions {
   // reference starts at the true plane at infinity).
   Eigen::Vector4d start_plane = Eigen::Vector4d::Zero();  // default: unused
   // quarch_multistart: among the converged starts whose DIAC is positive
-  // definite, those with |skew| <= this * fx and fy / fx within
-  // [1 / max_aspect, max_aspect] are preferred (then the lowest cost). A
-  // loose prior used only to choose between minima of (18).
+  // definite and that pass the chirality test below, those with |skew| <=
+  // this * fx and fy / fx within [1 / max_aspect, max_aspect] are preferred
+  // (then the lowest cost). A loose prior used only to choose between minima
+  // of (18).
   double multistart_max_relative_skew = 0.1;  // default 0.1
   double multistart_max_aspect_ratio = 1.5;   // default 1.5
+  // quarch_multistart: chirality. Among the minima with a positive-definite
+  // DIAC, those with the fewest sign-corrected points behind the cameras (on
+  // the minority side of the plane), up to this fraction of the points more,
+  // are preferred before the K prior and the cost (see SelfCalibrate). Used
+  // only when points are given.
+  double multistart_chirality_slack = 0.002;  // default 0.002 (0.2% of the points)
   // quarch_multistart: also 8 diagonal starts run by the unconstrained LM
   // (kept only if they converge inside the QUARCH set).
   bool multistart_diagonal_starts = true;  // default true
@@ -146,6 +153,23 @@ struct StageReport {
   std::string message;
 };
 
+// quarch_multistart: one converged start's minimum (diagnostics).
+struct MultistartCandidate {
+  int start = 0;  // index of the start
+  // The minimum's plane in the input frame (unit norm, positive on the
+  // sign-corrected centres), its cost (18), its K in pixels (identity if the
+  // DIAC is not positive definite) and whether K passes IsPlausibleK.
+  Eigen::Vector4d plane = Eigen::Vector4d::Zero();
+  double cost = 0.0;
+  bool diac_positive_definite = false;
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  bool plausible = false;
+  // The fraction of the sign-corrected points on the minority side of the
+  // plane (behind the cameras in its metric reconstruction, the mirror
+  // ambiguity resolved by the majority; 0 without points).
+  double behind_fraction = 0.0;
+};
+
 struct SelfCalibrationResult {
   SelfCalibrationStatus status = SelfCalibrationStatus::kInvalidInput;
   std::string message;
@@ -170,6 +194,11 @@ struct SelfCalibrationResult {
   // Diagnostics.
   // quarch_multistart only: the plane is the linear DAQ fallback's.
   bool used_linear_daq_fallback = false;
+  // quarch_multistart only: every converged start's minimum, in start order.
+  std::vector<MultistartCandidate> multistart_candidates;
+  // The index of the kept one in multistart_candidates (-1: the linear DAQ
+  // fallback or no candidate).
+  int multistart_chosen = -1;
   double initial_cost = 0.0;  // (18) at the initial plane
   double final_cost = 0.0;
   int iterations = 0;

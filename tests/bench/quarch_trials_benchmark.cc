@@ -15,12 +15,15 @@
 //   build/bin/quarch_trials_benchmark --views 4 --noise 1 --trials 20 [--seed 1]
 //       [--variants quarc_m,quarch_m,quarch_star_m,quarch_m:17,quarch_star_m:paper,quarch_m:lam=1]
 //       [--first T] [--verbose 1] [--quiet 1 (summary only)]
+//       [--candidates 1 (the multistart's minima: cost, K, points behind)]
 //       [--frame none|orth|points (reconstruction's frame changed first)]
 //       [--ref2_lambda L (count trials where the reference LM with initial
 //        lambda L reaches another minimum)]
 // Variant modifiers (':'-separated after the method): 17 (SDP (17) start),
 // paper (constrained LM with the paper's mu rule only), lam=V (LM initial
-// lambda), mu=V (constrained LM mu), centre / noscale / perlmi (SDP (19)
+// lambda), mu=V (constrained LM mu), lmdamp / paperdamp (constrained LM
+// damping kLevenbergMarquardt / kPaper with its deviations), skipsdp (no SDP
+// for feasible LM steps), centre / noscale / perlmi (SDP (19)
 // camera or LMI scaling), pixel (no image-coordinate normalisation).
 #include <Eigen/Dense>
 #include <cmath>
@@ -68,6 +71,26 @@ std::string ConsecutiveA(const std::vector<Matrix34d>& Pc, const Eigen::Vector4d
   return out;
 }
 
+// The fraction of observations whose point is in front of its metric camera
+// (depth > 0; the metric cameras are K [R | t] with det R = 1), NAN without a
+// metric reconstruction.
+double FrontFraction(const ProjectiveReconstruction& rec, const SelfCalibrationResult& r) {
+  if (!r.success() || r.metric_points.empty()) return NAN;
+  long long front = 0;
+  for (const auto& obs : rec.observations)
+    front += (r.metric_cameras[obs.view] * r.metric_points[obs.point].homogeneous())(2) > 0;
+  return rec.observations.empty() ? NAN : double(front) / rec.observations.size();
+}
+
+// "fx F fy/fx A skew/fx S" of a result's K (or "no K").
+std::string DescribeK(const SelfCalibrationResult& r) {
+  if (!r.success()) return "no K";
+  char buf[96];
+  std::snprintf(buf, sizeof(buf), "fx %.4g fy/fx %.3f skew/fx %.3f", r.K(0, 0),
+                r.K(1, 1) / r.K(0, 0), r.K(0, 1) / r.K(0, 0));
+  return buf;
+}
+
 bool MakeVariant(const std::string& name, SelfCalibrationOptions* o) {
   *o = SelfCalibrationOptions();
   std::vector<std::string> parts;
@@ -80,6 +103,7 @@ bool MakeVariant(const std::string& name, SelfCalibrationOptions* o) {
     if (m == "17") {
       o->quarch_sdp = QuarchPlaneSdp::kMaxMargin;
     } else if (m == "paper") {
+      o->constrained_lm.damping = ConstrainedLmDamping::kPaper;
       o->constrained_lm.gain_ratio_update = false;
       o->constrained_lm.scale_aware_mu = false;
     } else if (m == "centre") {
@@ -92,6 +116,12 @@ bool MakeVariant(const std::string& name, SelfCalibrationOptions* o) {
       o->normalize_image_coordinates = false;
     } else if (m.rfind("lam=", 0) == 0) {
       o->lm.initial_lambda = std::stod(m.substr(4));
+    } else if (m == "lmdamp") {
+      o->constrained_lm.damping = ConstrainedLmDamping::kLevenbergMarquardt;
+    } else if (m == "paperdamp") {
+      o->constrained_lm.damping = ConstrainedLmDamping::kPaper;
+    } else if (m == "skipsdp") {
+      o->constrained_lm.skip_sdp_for_feasible_steps = true;
     } else if (m.rfind("mu=", 0) == 0) {
       o->constrained_lm.mu = std::stod(m.substr(3));
     } else {
@@ -107,7 +137,7 @@ int Run(int argc, char** argv) {
   uint64_t seed = 1;
   std::vector<std::string> variants = {"quarc_m", "quarch_m", "quarch_star_m", "quarch_m:17",
                                        "quarch_star_m:17"};
-  bool verbose = false, quiet = false;
+  bool verbose = false, quiet = false, candidates = false;
   // Frame change applied to every reconstruction first: none, orth (stacked
   // image-normalised unit-norm cameras with orthonormal columns), points
   // (the points' second moment whitened).
@@ -127,6 +157,7 @@ int Run(int argc, char** argv) {
     else if (k == "--frame") frame = v;
     else if (k == "--ref2_lambda") ref2_lambda = std::stod(v);
     else if (k == "--quiet") quiet = std::stoi(v) != 0;
+    else if (k == "--candidates") candidates = std::stoi(v) != 0;
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -194,9 +225,9 @@ int Run(int argc, char** argv) {
       true_a += buf;
     }
     if (!quiet)
-      std::printf("trial %d: true eig %.3g a%s; ref %s cost %.4g eig %.3g invdist %.3g a%s\n", t,
+      std::printf("trial %d: true eig %.3g a%s; ref %s cost %.4g %s front %.4f eig %.3g invdist %.3g a%s\n", t,
                   eig_true, true_a.c_str(), SelfCalibrationStatusToString(ref.status),
-                  ref.final_cost, eig_ref,
+                  ref.final_cost, DescribeK(ref).c_str(), FrontFraction(inst.rec, ref), eig_ref,
                   ref.success() ? InverseDistance(inst.H, ref.plane_at_infinity) : NAN,
                   ref.success() ? ConsecutiveA(Pc, ref.plane_at_infinity).c_str() : "");
     for (size_t v = 0; v < variants.size(); ++v) {
@@ -209,10 +240,11 @@ int Run(int argc, char** argv) {
       const bool same = r.success() && ref.success() &&
                         AlignedRms(r.metric_points, ref.metric_points) < 1e-3;
       same_count[v] += same;
-      if (!quiet) std::printf("  %-18s %s %-4s cost %.4g  init invdist %.3g eig %.3g  final invdist %.3g eig %.3g"
+      if (!quiet) std::printf("  %-18s %s %-4s cost %.4g %s front %.4f  init invdist %.3g eig %.3g  final invdist %.3g eig %.3g"
                   "  it %d a%s (init a%s) %s\n",
                   variants[v].c_str(), same ? "SAME" : "diff", SelfCalibrationStatusToString(r.status),
-                  r.final_cost, InverseDistance(inst.H, r.initial_plane),
+                  r.final_cost, DescribeK(r).c_str(), FrontFraction(inst.rec, r),
+                  InverseDistance(inst.H, r.initial_plane),
                   r.min_lmi_eigenvalue_initial,
                   r.plane_at_infinity.norm() > 0 ? InverseDistance(inst.H, r.plane_at_infinity)
                                                  : NAN,
@@ -221,6 +253,19 @@ int Run(int argc, char** argv) {
                                                  : "",
                   r.initial_plane.norm() > 0 ? ConsecutiveA(Pc, r.initial_plane).c_str() : "",
                   verbose ? r.message.c_str() : "");
+      // The multistart's candidates (--candidates 1): start, cost, K, the
+      // fraction of points behind the cameras, distance of the plane (unit,
+      // input frame) to the reference's.
+      if (!quiet && candidates) {
+        for (const auto& c : r.multistart_candidates) {
+          std::printf("      start %2d cost %.4g %s fx %.4g fy/fx %.3f skew/fx %.3f %s behind %.4f"
+                      " |plane - ref| %.2g\n",
+                      c.start, c.cost, c.diac_positive_definite ? "PD" : "notPD", c.K(0, 0),
+                      c.K(1, 1) / c.K(0, 0), c.K(0, 1) / c.K(0, 0),
+                      c.plausible ? "plausible" : "implausible", c.behind_fraction,
+                      ref.success() ? (c.plane - ref.plane_at_infinity).norm() : NAN);
+        }
+      }
     }
   }
   std::printf("same minimum over %d trials:", n);

@@ -344,3 +344,64 @@ TEST(SelfCalibration, MultistartReachesTheTrueMinimum) {
 
 }  // namespace
 }  // namespace quarch
+
+namespace quarch {
+namespace {
+
+// The multistart's choice among its minima: a positive-definite DIAC, then
+// chirality (the fewest points behind the cameras, up to
+// multistart_chirality_slack), then a plausible K, then the lowest cost. The
+// points-behind fraction is the minority side of the plane, so a frame of
+// negative determinant (a mirrored projective frame) gives the same choice
+// and K; at the true plane no point is behind.
+TEST(SelfCalibration, MultistartChoosesByChiralityThenKThenCost) {
+  int checked = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    SyntheticSceneOptions options;
+    options.num_views = 4 + trial % 2;
+    options.num_points = 100;
+    options.seed = 9400 + trial;
+    test::ProjectiveScene ps = test::MakeProjectiveScene(options);
+    SelfCalibrationOptions so;  // default: quarch_multistart
+    const SelfCalibrationResult r = SelfCalibrate(ps.reconstruction, so);
+    ASSERT_TRUE(r.success()) << r.message;
+    ASSERT_FALSE(r.multistart_candidates.empty());
+    double min_behind = 1.0;
+    for (const auto& c : r.multistart_candidates) {
+      EXPECT_GE(c.behind_fraction, 0.0);
+      EXPECT_LE(c.behind_fraction, 0.5);
+      if (c.diac_positive_definite) min_behind = std::min(min_behind, c.behind_fraction);
+      if (PlaneError(c.plane, ps.plane_at_infinity) < 1e-7) EXPECT_EQ(c.behind_fraction, 0.0);
+    }
+    if (r.multistart_chosen >= 0) {
+      const MultistartCandidate& k = r.multistart_candidates[r.multistart_chosen];
+      const double limit = min_behind + so.multistart_chirality_slack;
+      EXPECT_TRUE(k.diac_positive_definite);
+      EXPECT_LE(k.behind_fraction, limit);
+      for (const auto& c : r.multistart_candidates) {
+        if (!c.diac_positive_definite || c.behind_fraction > limit) continue;
+        if (!k.plausible) EXPECT_FALSE(c.plausible);
+        if (c.plausible == k.plausible) EXPECT_GE(c.cost, k.cost);
+      }
+      EXPECT_LT((r.K - k.K).norm() / r.K.norm(), 1e-9);
+    }
+    // The same reconstruction in a mirrored frame (det G < 0).
+    Eigen::Matrix4d G = Eigen::Matrix4d::Identity();
+    G(0, 0) = -1.0;
+    const Eigen::Matrix4d Ginv = G.inverse();
+    for (auto& v : ps.reconstruction.views) v.P = v.P * Ginv;
+    for (auto& X : ps.reconstruction.points) X = G * X;
+    const SelfCalibrationResult m = SelfCalibrate(ps.reconstruction, so);
+    ASSERT_TRUE(m.success()) << m.message;
+    EXPECT_LT((m.K - r.K).norm() / r.K.norm(), 1e-6) << m.K << "\n" << r.K;
+    ASSERT_EQ(m.multistart_chosen >= 0, r.multistart_chosen >= 0);
+    if (r.multistart_chosen >= 0)
+      EXPECT_NEAR(m.multistart_candidates[m.multistart_chosen].behind_fraction,
+                  r.multistart_candidates[r.multistart_chosen].behind_fraction, 1.5 / 100);
+    ++checked;
+  }
+  EXPECT_EQ(checked, 8);
+}
+
+}  // namespace
+}  // namespace quarch
