@@ -271,8 +271,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     // bisection on the smallest LMI eigenvalue; no SDP), without duplicates.
     // The constrained LM (22) runs from each (from all but x = 0 only when
     // the unconstrained LM leaves the set, multistart_unconstrained_first);
-    // kept: the lowest cost whose DIAC is positive definite (else the lowest
-    // cost).
+    // kept: see "The choice among the minima" below.
     std::vector<Eigen::Vector3d> starts = {Eigen::Vector3d::Zero()};
     const Eigen::Matrix4d HQinvT = HQ.inverse().transpose();
     auto inside = [&](const Eigen::Vector3d& v) {

@@ -13,8 +13,9 @@
 //      the QUARCH frame: unconstrained LM (QUARC-M, QUARCH-M) or the
 //      constrained LM of Sec. 4 (QUARCH*M); or (default, beyond the paper,
 //      quarch_multistart) the constrained LM from several starts inside the
-//      QUARCH set, keeping the lowest cost with a positive-definite DIAC and
-//      a plausible K;
+//      QUARCH set, keeping among the minima with a positive-definite DIAC
+//      those with the fewest points behind the cameras (chirality), then a
+//      plausible K, then the lowest cost;
 //   4. the DIAC from the infinite homographies (HZ 19.5.2), K by Cholesky, the
 //      metric upgrade H = H_M H_A H_Q, and each metric camera as K [R | t];
 //      the mirror ambiguity is resolved by the points' chirality (majority in
@@ -45,7 +46,8 @@ enum class SelfCalibrationMethod {
   // Beyond the paper: constrained LM (22) from several starts spread inside
   // the QUARCH set ((19), (17), QUARC planes, half-way to the boundary along
   // the axes; the unconstrained LM first where its minimum stays inside);
-  // the lowest cost whose DIAC is positive definite is kept.
+  // kept: a positive-definite DIAC, the fewest points behind the cameras, a
+  // plausible K, the lowest cost, in that order.
   kQuarchMultistart,
 };
 
@@ -61,9 +63,11 @@ enum class QuarchPlaneSdp {
 
 struct SelfCalibrationOptions {
   // Default: quarch_multistart (beyond the paper; same minimum as LM from the
-  // true plane in 96-100% of 100 synthetic trials per cell at 4-5 views,
-  // 0-2 px (the 96% is 4 views at 1.5 px), at a median ~2-3x the time of one
-  // QUARCH*M run; see quarch_benchmark).
+  // true plane in 97-100% of 100 synthetic trials per cell at 4-5 views,
+  // 0-2 px (97% at 4 views 2 px, 98% at 1.5 px; the misses are references
+  // with an implausible K, replaced by the linear DAQ's plausible one, or
+  // outside the QUARCH set), at a median ~2-4x the time of one QUARCH*M
+  // run; see quarch_benchmark).
   SelfCalibrationMethod method = SelfCalibrationMethod::kQuarchMultistart;
   // Orientation prior for the QUARCH LMIs: pairs (i, j, under|over 120 deg).
   // Empty: consecutive views under 120 degrees (the paper's default).
