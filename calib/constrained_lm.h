@@ -18,12 +18,12 @@
 //    which is (22) up to the constant and the positive factor sigma^2 (the
 //    Schur complement of I_3 is t - ||v||^2). All data are O(1); v = 0 when
 //    the LMIs are inactive (the step is then the LM step).
-//  - mu (damping = kLevenbergMarquardt, the default): the unconstrained LM's
+//  - mu (damping = kLevenbergMarquardt; not the default, see damping): the unconstrained LM's
 //    schedule (Nielsen's gain-ratio rule from initial_lambda max diag J'J),
 //    so that QUARCH*M and QUARCH-M take the same steps from the same start
 //    while no LMI binds (see ConstrainedLmDamping), and the two methods
 //    differ only where QUARCH-M would leave the QUARCH set.
-//  - mu (damping = kPaper): mu_0 = mu ||F(x_0)||, then mu_{k+1} = min(mu_k, mu_k ||F(x_{k+1})||)
+//  - mu (damping = kPaper, the default): mu_0 = mu ||F(x_0)||, then mu_{k+1} = min(mu_k, mu_k ||F(x_{k+1})||)
 //    after an accepted step (the paper's rule, mu = 0.5), and (deviation,
 //    gain_ratio_update) mu_{k+1} <= mu_k max(1/3, 1 - (2 rho - 1)^3), rho the
 //    ratio of actual to Gauss-Newton-predicted decrease; after an accepted
@@ -97,8 +97,14 @@ enum class ConstrainedLmDamping {
 const char* ConstrainedLmDampingToString(ConstrainedLmDamping damping);
 
 struct ConstrainedLmOptions {
-  // Default: the unconstrained LM's schedule (see ConstrainedLmDamping).
-  ConstrainedLmDamping damping = ConstrainedLmDamping::kLevenbergMarquardt;
+  // Default: the paper's rule with its deviations (kPaper). The unconstrained
+  // LM's schedule (kLevenbergMarquardt) makes QUARCH*M follow QUARCH-M inside
+  // the set, but over 2 x 10 cells of 100 trials (seeds 1, 2; 4-5 views; 0-2
+  // px) it fell short of QUARCH-M in as many cells (4) as kPaper and its
+  // "same minimum" rate was lower (sum 15.58 vs 15.80; seed 2, 4 views: 2-5
+  // points lower): the heavier early damping of kPaper keeps more starts in
+  // their basin.
+  ConstrainedLmDamping damping = ConstrainedLmDamping::kPaper;
   // kLevenbergMarquardt: mu_0 = initial_lambda max diag(J_0'J_0) (the same
   // default as LevenbergMarquardtOptions::initial_lambda).
   double initial_lambda = 1e-3;       // default 1e-3

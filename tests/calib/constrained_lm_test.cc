@@ -87,7 +87,7 @@ TEST(ConstrainedLm, InteriorStepIsTheLevenbergMarquardtStep) {
   EXPECT_GE(tested, 3);
 }
 
-// The default damping is the unconstrained LM's: from a start whose LM path
+// With the unconstrained LM's damping (kLevenbergMarquardt): from a start whose LM path
 // stays inside the QUARCH set, the constrained LM takes the same steps
 // (cost after every accepted step equal to rounding; exactly the same steps
 // when feasible LM steps skip the SDP, and up to the SDP's tolerance
@@ -116,6 +116,7 @@ TEST(ConstrainedLm, FollowsTheUnconstrainedLmInsideTheSet) {
         &xu);
     for (const bool skip : {true, false}) {
       ConstrainedLmOptions options;
+      options.damping = ConstrainedLmDamping::kLevenbergMarquardt;
       options.skip_sdp_for_feasible_steps = skip;
       options.max_iterations = 200;
       Eigen::Vector3d x = x0;
