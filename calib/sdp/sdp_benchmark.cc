@@ -36,7 +36,8 @@
 // feasibility 1e-8); SDPA epsilonStar = epsilonDash = --sdpa_epsilon (default
 // 1e-7, SDPA's own default; 1e-8 matches our tolerance but SDPA then often
 // ends "pdFEAS" instead of "pdOPT" on the LM step); DSDP --dsdp_epsilon
-// (default 1e-7, DSDP's own default below 100 variables). Prints a table
+// (default 1e-7, DSDP's own default below 100 variables) and its own
+// iteration limit (500). Prints a table
 // (per reference: time, cpu, data entry, speedup by CPU and by wall, status
 // agreement where the reference is confident, max relative objective
 // difference) and one final JSON line: the SDPA keys as before
@@ -162,7 +163,9 @@ int Main(int argc, char** argv) {
                   "DSDP 5.8 (gap tolerance %g, single-threaded, setup + solve + X only)",
                   dsdp_options.epsilon);
     refs.push_back({"dsdp", desc, [dsdp_options](const SdpModel& m) {
-                      return sdp_test::SolveWithDsdp(m, dsdp_options);
+                      sdp_test::ReferenceOptions o = sdp_test::DsdpDefaultOptions();
+                      o.epsilon = dsdp_options.epsilon;
+                      return sdp_test::SolveWithDsdp(m, o);
                     }});
 #else
     std::fprintf(stderr, "built without DSDP (libdsdp-dev not found): use --reference sdpa\n");

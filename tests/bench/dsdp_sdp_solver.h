@@ -8,10 +8,12 @@
 // is given to DSDP as LinearizeLogDet(model), the exactly equivalent linear
 // SDP that the bundled solver itself solves; x is cut back to the model's
 // variables and the objective re-evaluated on the model (log det Z for (19),
-// c'x + constant otherwise). DSDP's relative gap tolerance is 1e-7 (as in
-// sdp_benchmark; comparable to SDPA's default, see dsdp_reference.h), the
-// iteration limit the caller's max_iterations; the other SdpOptions have no
-// DSDP counterpart and are ignored. Statuses map as in dsdp_reference.h
+// c'x + constant otherwise). DSDP runs with its own defaults
+// (DsdpDefaultOptions(): relative gap tolerance 1e-7, as in sdp_benchmark and
+// comparable to SDPA's default, see dsdp_reference.h; 500 iterations, NOT the
+// caller's max_iterations, which is set for our IPM: at 100, DSDP stops on
+// MAX_IT on most LM steps of half the 64-view stages and those stages fail);
+// the other SdpOptions have no DSDP counterpart and are ignored. Statuses map as in dsdp_reference.h
 // (converged and feasible -> kSolved, (D) infeasible / unbounded ->
 // kPrimalInfeasible / kDualInfeasible, iteration limit -> kIterationLimit,
 // anything else -> kNumericalError with DSDP's last y, which the callers
@@ -27,10 +29,8 @@
 namespace quarch {
 namespace sdp_test {
 
-inline SdpResult SolveSdpWithDsdpAdapter(const SdpModel& model, const SdpOptions& options) {
-  ReferenceOptions ro;
-  ro.max_iterations = options.max_iterations;
-  const ReferenceResult ref = SolveWithDsdp(LinearizeLogDet(model), ro);
+inline SdpResult SolveSdpWithDsdpAdapter(const SdpModel& model, const SdpOptions& /*options*/) {
+  const ReferenceResult ref = SolveWithDsdp(LinearizeLogDet(model), DsdpDefaultOptions());
   SdpResult r;
   r.status = ref.status;
   r.iterations = ref.iterations;

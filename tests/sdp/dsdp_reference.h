@@ -42,7 +42,11 @@
 // absolute floor of 1 (within a factor 2 of each other), so gaptol =
 // ReferenceOptions::epsilon (1e-7 by default, also DSDP's own default for
 // fewer than 100 variables) is the comparable setting. The iteration limit
-// is ReferenceOptions::max_iterations (DSDP's own default is 500).
+// is ReferenceOptions::max_iterations; DsdpDefaultOptions() (the default
+// argument) sets it to DSDP's own default, 500: DSDP's dual-scaling steps
+// are cheaper and more numerous than an IPM's, and the 100 of SDPA / ours
+// stops it early (observed: MAX_IT on about 40 of the ~50 LM steps of half
+// the 64-view QUARCH*M stages, which then fail; with 500 all succeed).
 //
 // Timing (ReferenceResult): input_ms = DSDPCreate, the cones, the objective,
 // the parameters and the data entry (our conversion into DSDP's arrays);
@@ -81,6 +85,17 @@ namespace sdp_test {
 
 // DSDP's default bound on |y_i| (DSDPSetDefaultParameters), made explicit.
 constexpr double kDsdpYBound = 1e7;
+// DSDP's default iteration limit (DSDPSetDefaultParameters).
+constexpr int kDsdpMaxIterations = 500;
+
+// ReferenceOptions with DSDP's own defaults: gap tolerance 1e-7, 500
+// iterations.
+inline ReferenceOptions DsdpDefaultOptions() {
+  ReferenceOptions o;
+  o.epsilon = 1e-7;
+  o.max_iterations = kDsdpMaxIterations;
+  return o;
+}
 
 inline const char* DsdpReasonString(DSDPTerminationReason reason) {
   switch (reason) {
@@ -108,7 +123,7 @@ inline const char* DsdpSolutionTypeString(DSDPSolutionType type) {
 }
 
 inline ReferenceResult SolveWithDsdp(const SdpModel& model,
-                                     const ReferenceOptions& options = ReferenceOptions()) {
+                                     const ReferenceOptions& options = DsdpDefaultOptions()) {
   THROW_CHECK(!model.has_log_det()) << "pass LinearizeLogDet(model)";
   THROW_CHECK_GE(model.num_vars(), 1);
   using Clock = std::chrono::steady_clock;

@@ -211,7 +211,7 @@ void Print(const char* name, const Stats& s) {
 // 1 + |pp|/2 + |dd|/2), i.e. ~1e-7 absolute on objectives ~1e-2 (DAQ margins,
 // log det Z), which is ~1e-5 relative; 1e-9 resolves them to 1e-6.
 ReferenceOptions TestOptions() {
-  ReferenceOptions o;
+  ReferenceOptions o = DsdpDefaultOptions();
   o.epsilon = 1e-9;
   return o;
 }

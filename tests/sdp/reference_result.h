@@ -53,6 +53,8 @@ struct ReferenceOptions {
   // gap tolerance (DSDP's own default for fewer than 100 variables); see
   // dsdp_reference.h for how the two compare.
   double epsilon = 1e-7;
+  // SDPA's default; DSDP is given its own default, 500 (DsdpDefaultOptions()
+  // in dsdp_reference.h).
   int max_iterations = 100;
   // SDPA 7 prints warnings ("Strange behavior : primal < dual", ...) to
   // std::cout with endl inside solve(); they are discarded (no I/O in the
