@@ -371,7 +371,9 @@ TEST(SelfCalibration, MultistartChoosesByChiralityThenKThenCost) {
       EXPECT_GE(c.behind_fraction, 0.0);
       EXPECT_LE(c.behind_fraction, 0.5);
       if (c.diac_positive_definite) min_behind = std::min(min_behind, c.behind_fraction);
-      if (PlaneError(c.plane, ps.plane_at_infinity) < 1e-7) EXPECT_EQ(c.behind_fraction, 0.0);
+      if (PlaneError(c.plane, ps.plane_at_infinity) < 1e-7) {
+        EXPECT_EQ(c.behind_fraction, 0.0);
+      }
     }
     if (r.multistart_chosen >= 0) {
       const MultistartCandidate& k = r.multistart_candidates[r.multistart_chosen];
@@ -380,8 +382,12 @@ TEST(SelfCalibration, MultistartChoosesByChiralityThenKThenCost) {
       EXPECT_LE(k.behind_fraction, limit);
       for (const auto& c : r.multistart_candidates) {
         if (!c.diac_positive_definite || c.behind_fraction > limit) continue;
-        if (!k.plausible) EXPECT_FALSE(c.plausible);
-        if (c.plausible == k.plausible) EXPECT_GE(c.cost, k.cost);
+        if (!k.plausible) {
+          EXPECT_FALSE(c.plausible);
+        }
+        if (c.plausible == k.plausible) {
+          EXPECT_GE(c.cost, k.cost);
+        }
       }
       EXPECT_LT((r.K - k.K).norm() / r.K.norm(), 1e-9);
     }
@@ -395,9 +401,10 @@ TEST(SelfCalibration, MultistartChoosesByChiralityThenKThenCost) {
     ASSERT_TRUE(m.success()) << m.message;
     EXPECT_LT((m.K - r.K).norm() / r.K.norm(), 1e-6) << m.K << "\n" << r.K;
     ASSERT_EQ(m.multistart_chosen >= 0, r.multistart_chosen >= 0);
-    if (r.multistart_chosen >= 0)
+    if (r.multistart_chosen >= 0) {
       EXPECT_NEAR(m.multistart_candidates[m.multistart_chosen].behind_fraction,
                   r.multistart_candidates[r.multistart_chosen].behind_fraction, 1.5 / 100);
+    }
     ++checked;
   }
   EXPECT_EQ(checked, 8);
