@@ -89,33 +89,16 @@ struct BlockStateT {
   std::vector<BMat> coef;
 };
 
-// The per-block kernels below (smallest eigenvalue, NT scaling) run on
-// fixed-size Eigen matrices for the block sizes of the papers' problems (no
-// heap allocation, unrolled loops); they dominated the iteration cost with
-// dynamic sizes (e.g. the DAQ margin problem: 16 blocks of 3x3 to 6x6).
+// The per-block kernels (smallest eigenvalue, NT scaling, step length, the
+// Newton system's block products, residuals) run on fixed-size Eigen
+// matrices for the block sizes of the papers' problems, 2..8 (no heap
+// allocation, unrolled loops; see DispatchSize); they dominated the
+// iteration cost with dynamic sizes (e.g. the DAQ margin problem: 16 blocks
+// of 3x3 to 6x6).
 template <typename Mat>
 double SmallestEigenvalue(const Mat& E) {
   Eigen::SelfAdjointEigenSolver<Mat> es(E, Eigen::EigenvaluesOnly);
   return es.eigenvalues()(0);
-}
-
-template <int N, typename Mat>
-double SmallestEigenvalueFixed(const Mat& E) {
-  const Eigen::Matrix<double, N, N> F = E;
-  return SmallestEigenvalue(F);
-}
-
-template <typename Mat>
-double SmallestEigenvalueAnySize(const Mat& E) {
-  switch (E.rows()) {
-    case 3: return SmallestEigenvalueFixed<3>(E);
-    case 4: return SmallestEigenvalueFixed<4>(E);
-    case 5: return SmallestEigenvalueFixed<5>(E);
-    case 6: return SmallestEigenvalueFixed<6>(E);
-    case 7: return SmallestEigenvalueFixed<7>(E);
-    case 8: return SmallestEigenvalueFixed<8>(E);
-    default: return SmallestEigenvalue(E);
-  }
 }
 
 // Whether I + alpha E > 0 (E symmetric n x n), by an unpivoted Cholesky.
@@ -145,38 +128,6 @@ bool ShiftedIsPositiveDefinite(const Mat& E, double alpha) {
   return true;
 }
 
-// min(bound, max alpha with diag(lam) + alpha D >= 0) (inf if unlimited).
-// A block that does not limit the step below `bound` is recognised by one
-// Cholesky factorisation of I + bound E (E = L^-1/2 D L^-1/2), so the
-// eigenvalue problem is solved only for the blocks that bind: most blocks of
-// a problem with many LMIs (e.g. the DAQ margin problem) never do.
-template <typename BMat, typename BVec>
-double MaxStep(const BVec& lam, const BMat& D, double bound) {
-  const int n = static_cast<int>(lam.size());
-  if (n == 1) return D(0, 0) < 0 ? std::min(bound, -lam(0) / D(0, 0)) : bound;
-  double emin;
-  if (n == 2) {
-    const double a = D(0, 0) / lam(0), b = D(0, 1) / std::sqrt(lam(0) * lam(1)), c = D(1, 1) / lam(1);
-    emin = 0.5 * (a + c) - std::sqrt(0.25 * (a - c) * (a - c) + b * b);
-  } else {
-    const BVec isq = lam.cwiseSqrt().cwiseInverse();
-    const BMat E = isq.asDiagonal() * D * isq.asDiagonal();
-    if (std::isfinite(bound) && ShiftedIsPositiveDefinite(E, bound)) return bound;
-    emin = SmallestEigenvalueAnySize(E);
-  }
-  return emin < 0 ? std::min(bound, -1.0 / emin) : bound;
-}
-
-// Solves lam o U = D (Jordan product (LU + UL)/2 with L = diag(lam)).
-template <typename BMat, typename BVec>
-void JordanDivide(const BVec& lam, const BMat& D, BMat* U) {
-  const int n = static_cast<int>(lam.size());
-  U->resize(n, n);
-  for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < n; ++j) (*U)(i, j) = 2.0 * D(i, j) / (lam(i) + lam(j));
-  }
-}
-
 // NT scaling of (s~, z~): s~ = r~ L r~', z~ = Q~' L Q~. Returns false on failure.
 // With s~ = Ls Ls', z~ = Lz Lz' and the SVD Lz' Ls = U L V': r~ = Ls V L^-1/2,
 // Q~ = L^-1/2 U' Lz' (CVXOPT's update). The SVD is taken from the symmetric
@@ -186,9 +137,7 @@ void JordanDivide(const BVec& lam, const BMat& D, BMat* U) {
 // Jacobi SVD of P is used instead when L_min / L_max < 1e-3 (on the central
 // path all L_i equal sqrt(mu), so this is the rare case).
 template <typename Mat, typename BMat, typename BVec>
-bool NtScalingT(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
-                BVec* lam) {
-  const Mat S = st, Z = zt;
+bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   Eigen::LLT<Mat> ls(S), lz(Z);
   if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
   const Mat Ls = ls.matrixL();
@@ -218,21 +167,6 @@ bool NtScalingT(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
   *rt = Ls * svd.matrixV() * isq.asDiagonal();
   *Qt = isq.asDiagonal() * svd.matrixU().transpose() * Lz.transpose();
   return true;
-}
-
-template <typename BMat, typename BVec>
-bool NtScaling(const BMat& st, const BMat& zt, BMat* rt, BMat* Qt,
-               BVec* lam) {
-  switch (st.rows()) {
-    case 2: return NtScalingT<Eigen::Matrix<double, 2, 2>>(st, zt, rt, Qt, lam);
-    case 3: return NtScalingT<Eigen::Matrix<double, 3, 3>>(st, zt, rt, Qt, lam);
-    case 4: return NtScalingT<Eigen::Matrix<double, 4, 4>>(st, zt, rt, Qt, lam);
-    case 5: return NtScalingT<Eigen::Matrix<double, 5, 5>>(st, zt, rt, Qt, lam);
-    case 6: return NtScalingT<Eigen::Matrix<double, 6, 6>>(st, zt, rt, Qt, lam);
-    case 7: return NtScalingT<Eigen::Matrix<double, 7, 7>>(st, zt, rt, Qt, lam);
-    case 8: return NtScalingT<Eigen::Matrix<double, 8, 8>>(st, zt, rt, Qt, lam);
-    default: return NtScalingT<BMat>(st, zt, rt, Qt, lam);
-  }
 }
 
 // Fixed-size block kernels: the per-block congruences of every iteration on
@@ -266,6 +200,21 @@ void DispatchSize(int n, F&& f) {
   }
 }
 
+// Solves lam o U = D (Jordan product (LU + UL)/2 with L = diag(lam)).
+template <typename BMat, typename BVec>
+void JordanDivide(const BVec& lam, const BMat& D, BMat* U) {
+  const int n = static_cast<int>(lam.size());
+  U->resize(n, n);
+  DispatchSize(n, [&](auto nc) {
+    constexpr int N = decltype(nc)::value;
+    auto u = Mp<N>(*U);
+    const auto d = CMp<N>(D);
+    for (int j = 0; j < n; ++j) {
+      for (int i = 0; i < n; ++i) u(i, j) = 2.0 * d(i, j) / (lam(i) + lam(j));
+    }
+  });
+}
+
 // *out = Q A Q' (all n x n; out is resized).
 template <typename BMat>
 void Congruence(const BMat& Q, const BMat& A, BMat* out) {
@@ -276,6 +225,56 @@ void Congruence(const BMat& Q, const BMat& A, BMat* out) {
     const Fixed T = CMp<N>(Q) * CMp<N>(A);
     Mp<N>(*out).noalias() = T * CMp<N>(Q).transpose();
   });
+}
+
+// min(bound, max alpha with diag(lam) + alpha D >= 0) (inf if unlimited).
+// A block that does not limit the step below `bound` is recognised by one
+// Cholesky factorisation of I + bound E (E = L^-1/2 D L^-1/2), so the
+// eigenvalue problem is solved only for the blocks that bind: most blocks of
+// a problem with many LMIs (e.g. the DAQ margin problem) never do.
+template <typename BMat, typename BVec>
+double MaxStep(const BVec& lam, const BMat& D, double bound) {
+  const int n = static_cast<int>(lam.size());
+  if (n == 1) return D(0, 0) < 0 ? std::min(bound, -lam(0) / D(0, 0)) : bound;
+  double emin;
+  if (n == 2) {
+    const double a = D(0, 0) / lam(0), b = D(0, 1) / std::sqrt(lam(0) * lam(1)), c = D(1, 1) / lam(1);
+    emin = 0.5 * (a + c) - std::sqrt(0.25 * (a - c) * (a - c) + b * b);
+  } else {
+    bool screened = false;
+    DispatchSize(n, [&](auto nc) {
+      constexpr int N = decltype(nc)::value;
+      using Fixed = std::conditional_t<N == Eigen::Dynamic, BMat, Eigen::Matrix<double, N, N>>;
+      using FixedVec = std::conditional_t<N == Eigen::Dynamic, BVec, Eigen::Matrix<double, N, 1>>;
+      const FixedVec isq = lam.cwiseSqrt().cwiseInverse();
+      const Fixed E = isq.asDiagonal() * CMp<N>(D) * isq.asDiagonal();
+      if (std::isfinite(bound) && ShiftedIsPositiveDefinite(E, bound)) {
+        screened = true;
+        return;
+      }
+      emin = SmallestEigenvalue(E);
+    });
+    if (screened) return bound;
+  }
+  return emin < 0 ? std::min(bound, -1.0 / emin) : bound;
+}
+
+// The NT scaling of the new iterate (s~, z~) = (diag(lam) + alpha ds,
+// diag(lam) + alpha dz) (symmetrised), on fixed-size matrices for n <= 8.
+template <typename BMat, typename BVec>
+bool NtScaling(const BVec& lam, const BMat& ds, const BMat& dz, double alpha, BMat* rt, BMat* Qt,
+               BVec* lam_new) {
+  bool ok = false;
+  DispatchSize(static_cast<int>(lam.size()), [&](auto nc) {
+    constexpr int N = decltype(nc)::value;
+    using Fixed = std::conditional_t<N == Eigen::Dynamic, BMat, Eigen::Matrix<double, N, N>>;
+    Fixed S = (0.5 * alpha) * (CMp<N>(ds) + CMp<N>(ds).transpose());
+    Fixed Z = (0.5 * alpha) * (CMp<N>(dz) + CMp<N>(dz).transpose());
+    S.diagonal() += lam;
+    Z.diagonal() += lam;
+    ok = NtScalingT<Fixed>(S, Z, rt, Qt, lam_new);
+  });
+  return ok;
 }
 
 // The scaling update: r <- r r~, Q <- Q~ Q, s = r diag(lam) r', z = Q' diag(lam) Q.
@@ -342,8 +341,8 @@ class Ipm {
   double rt_ = 0.0;
   MatrixXd S_;  // A~ stacked (see FactorSchur)
   Eigen::HouseholderQR<MatrixXd> qr_;
-  MatrixXd M_;
-  MatrixXd R_;  // R'R = M (+ tiny regularisation)
+  int rows_ = 0;  // rows of A~ in S_ (without the regularisation rows)
+  MatrixXd R_;    // R'R = M = A~'A~ (+ tiny regularisation)
   VectorXd x2_;
   double t2_ = 0.0;  // c'x2 + h~'z2
   std::vector<BMat> z2_;
@@ -359,12 +358,19 @@ void Ipm<BMat, BVec>::ComputeResiduals() {
   for (size_t k = 0; k < B_.size(); ++k) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
-    st.rz = st.s - tau_ * st.h;
-    for (size_t j = 0; j < b.vars.size(); ++j) {
-      rx_(b.vars[j]) += st.coef[j].cwiseProduct(st.z).sum();
-      st.rz -= x_(b.vars[j]) * st.coef[j];
-    }
-    hz += st.h.cwiseProduct(st.z).sum();
+    st.rz.resize(st.n, st.n);
+    DispatchSize(st.n, [&](auto nc) {
+      constexpr int N = decltype(nc)::value;
+      auto rz = Mp<N>(st.rz);
+      const auto z = CMp<N>(st.z);
+      rz = CMp<N>(st.s) - tau_ * CMp<N>(st.h);
+      for (size_t j = 0; j < b.vars.size(); ++j) {
+        const auto C = CMp<N>(st.coef[j]);
+        rx_(b.vars[j]) += C.cwiseProduct(z).sum();
+        rz -= x_(b.vars[j]) * C;
+      }
+      hz += CMp<N>(st.h).cwiseProduct(z).sum();
+    });
   }
   if (P_.num_lp() > 0) {
     rx_.noalias() += P_.A_lp.transpose() * zl_;
@@ -408,14 +414,14 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     row += P_.num_lp();
   }
   if (m_ == 0) return true;
-  M_.noalias() = S_.topRows(row).transpose() * S_.topRows(row);
+  rows_ = row;
   // M = A~'A~ is not factored directly: a QR factorisation of the stacked
   // scaled constraint matrix A~ (symmetric entries weighted so that the row
   // inner products give traces) yields R with R'R = M and cond(R) =
   // sqrt(cond(M)), which keeps the dual residual from stagnating on badly
   // conditioned problems (e.g. the LM step (22)). A tiny Tikhonov row block
   // keeps R invertible.
-  const double reg = 1e-14 * std::max(1.0, M_.diagonal().cwiseAbs().maxCoeff());
+  const double reg = 1e-14 * std::max(1.0, S_.topRows(row).colwise().squaredNorm().maxCoeff());
   S_.bottomRows(m_) = std::sqrt(reg) * MatrixXd::Identity(m_, m_);
   qr_.compute(S_);
   R_ = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>();
@@ -433,8 +439,13 @@ VectorXd Ipm<BMat, BVec>::SolveSchur(const VectorXd& b) const {
     return VectorXd(R_.triangularView<Eigen::Upper>().solve(y));
   };
   VectorXd x = solve(b);
-  // One step of iterative refinement against the unregularised M.
-  x += solve(b - M_ * x);
+  // One step of iterative refinement against the unregularised M = A~'A~,
+  // its residual from two products with A~ (cheaper than forming M).
+  const auto A = S_.topRows(rows_);
+  const VectorXd Ax = A * x;
+  VectorXd r = b;
+  r.noalias() -= A.transpose() * Ax;
+  x += solve(r);
   return x;
 }
 
@@ -446,8 +457,13 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
     JordanDivide(st.lam, st.dcomp, &st.u);
-    st.z1 = st.u + eta * st.rzt;  // temporarily: u + eta rz~
-    for (size_t j = 0; j < b.vars.size(); ++j) rhs(b.vars[j]) += st.At[j].cwiseProduct(st.z1).sum();
+    st.z1.resize(st.n, st.n);
+    DispatchSize(st.n, [&](auto nc) {
+      constexpr int N = decltype(nc)::value;
+      Mp<N>(st.z1) = CMp<N>(st.u) + eta * CMp<N>(st.rzt);  // temporarily: u + eta rz~
+      const auto z1 = CMp<N>(st.z1);
+      for (size_t j = 0; j < b.vars.size(); ++j) rhs(b.vars[j]) += CMp<N>(st.At[j]).cwiseProduct(z1).sum();
+    });
   }
   VectorXd ul, z1l;
   if (P_.num_lp() > 0) {
@@ -460,8 +476,12 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   for (size_t k = 0; k < B_.size(); ++k) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
-    for (size_t j = 0; j < b.vars.size(); ++j) st.z1 -= x1(b.vars[j]) * st.At[j];
-    t1 += st.ht.cwiseProduct(st.z1).sum();
+    DispatchSize(st.n, [&](auto nc) {
+      constexpr int N = decltype(nc)::value;
+      auto z1 = Mp<N>(st.z1);
+      for (size_t j = 0; j < b.vars.size(); ++j) z1 -= x1(b.vars[j]) * CMp<N>(st.At[j]);
+      t1 += CMp<N>(st.ht).cwiseProduct(z1).sum();
+    });
   }
   if (P_.num_lp() > 0) {
     z1l.noalias() -= Atl_ * x1;
@@ -471,8 +491,13 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   dx_ = x1 + dtau_ * x2_;
   for (size_t k = 0; k < B_.size(); ++k) {
     BlockState& st = B_[k];
-    st.dz = st.z1 + dtau_ * z2_[k];
-    st.ds = st.u - st.dz;
+    st.dz.resize(st.n, st.n);
+    st.ds.resize(st.n, st.n);
+    DispatchSize(st.n, [&](auto nc) {
+      constexpr int N = decltype(nc)::value;
+      Mp<N>(st.dz) = CMp<N>(st.z1) + dtau_ * CMp<N>(z2_[k]);
+      Mp<N>(st.ds) = CMp<N>(st.u) - CMp<N>(st.dz);
+    });
   }
   if (P_.num_lp() > 0) {
     dzl_ = z1l + dtau_ * z2l_;
@@ -671,18 +696,28 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       VectorXd rhs2 = -P_.c;
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = P_.blocks[k];
-        for (size_t j = 0; j < b.vars.size(); ++j) {
-          rhs2(b.vars[j]) -= B_[k].At[j].cwiseProduct(B_[k].ht).sum();
-        }
+        DispatchSize(B_[k].n, [&](auto nc) {
+          constexpr int N = decltype(nc)::value;
+          const auto ht = CMp<N>(B_[k].ht);
+          for (size_t j = 0; j < b.vars.size(); ++j) {
+            rhs2(b.vars[j]) -= CMp<N>(B_[k].At[j]).cwiseProduct(ht).sum();
+          }
+        });
       }
       if (nl > 0) rhs2.noalias() -= Atl_.transpose() * htl_;
       x2_ = SolveSchur(rhs2);
       t2_ = P_.c.dot(x2_);
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = P_.blocks[k];
-        z2_[k] = -B_[k].ht;
-        for (size_t j = 0; j < b.vars.size(); ++j) z2_[k] -= x2_(b.vars[j]) * B_[k].At[j];
-        t2_ += B_[k].ht.cwiseProduct(z2_[k]).sum();
+        z2_[k].resize(B_[k].n, B_[k].n);
+        DispatchSize(B_[k].n, [&](auto nc) {
+          constexpr int N = decltype(nc)::value;
+          const auto ht = CMp<N>(B_[k].ht);
+          auto z2 = Mp<N>(z2_[k]);
+          z2 = -ht;
+          for (size_t j = 0; j < b.vars.size(); ++j) z2 -= x2_(b.vars[j]) * CMp<N>(B_[k].At[j]);
+          t2_ += ht.cwiseProduct(z2).sum();
+        });
       }
       if (nl > 0) {
         z2l_ = -htl_ - Atl_ * x2_;
@@ -731,12 +766,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       scaled = true;
       for (size_t k = 0; k < B_.size() && scaled; ++k) {
         BlockState& st = B_[k];
-        BMat snew = alpha * st.ds, znew = alpha * st.dz;
-        snew.diagonal() += st.lam;
-        znew.diagonal() += st.lam;
-        snew = 0.5 * (snew + snew.transpose()).eval();
-        znew = 0.5 * (znew + znew.transpose()).eval();
-        scaled = NtScaling(snew, znew, &new_r[k], &new_Q[k], &new_lam[k]);
+        scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &new_r[k], &new_Q[k], &new_lam[k]);
       }
       if (scaled) break;
     }
