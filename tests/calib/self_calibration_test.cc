@@ -301,7 +301,9 @@ TEST(SelfCalibration, ConstrainedLmDoesNotStallInTheFrontEndFrame) {
       EXPECT_EQ(rp.status, SelfCalibrationStatus::kOptimizationFailed);
     }
     EXPECT_TRUE(rp.success()) << rp.message;
-    if (rp.success()) EXPECT_LT((rp.K - ps.scene.K).norm() / ps.scene.K.norm(), 1e-6) << rp.K;
+    if (rp.success()) {
+      EXPECT_LT((rp.K - ps.scene.K).norm() / ps.scene.K.norm(), 1e-6) << rp.K;
+    }
   }
   EXPECT_EQ(paper_rule_stalls, 0);
 }
