@@ -30,17 +30,7 @@ namespace quarch {
 namespace sdp_test {
 
 inline SdpResult SolveSdpWithDsdpAdapter(const SdpModel& model, const SdpOptions& /*options*/) {
-  const ReferenceResult ref = SolveWithDsdp(LinearizeLogDet(model), DsdpDefaultOptions());
-  SdpResult r;
-  r.status = ref.status;
-  r.iterations = ref.iterations;
-  r.message = StrCat("DSDP: ", ref.phase);
-  if (ref.x.size() >= model.num_vars()) {
-    r.x = ref.x.head(model.num_vars());
-    r.objective = model.EvaluateObjective(r.x);
-  }
-  r.dual_objective = ref.dual_objective;
-  return r;
+  return ReferenceToSdpResult(model, SolveWithDsdp(LinearizeLogDet(model), DsdpDefaultOptions()), "DSDP");
 }
 
 inline SdpSolverFunction DsdpSdpSolver() { return &SolveSdpWithDsdpAdapter; }

@@ -29,17 +29,7 @@ namespace sdp_test {
 inline SdpResult SolveSdpWithSdpaAdapter(const SdpModel& model, const SdpOptions& options) {
   ReferenceOptions ro;
   ro.max_iterations = options.max_iterations;
-  const ReferenceResult ref = SolveWithSdpa(LinearizeLogDet(model), ro);
-  SdpResult r;
-  r.status = ref.status;
-  r.iterations = ref.iterations;
-  r.message = StrCat("SDPA: ", ref.phase);
-  if (ref.x.size() >= model.num_vars()) {
-    r.x = ref.x.head(model.num_vars());
-    r.objective = model.EvaluateObjective(r.x);
-  }
-  r.dual_objective = ref.dual_objective;
-  return r;
+  return ReferenceToSdpResult(model, SolveWithSdpa(LinearizeLogDet(model), ro), "SDPA");
 }
 
 inline SdpSolverFunction SdpaSdpSolver() { return &SolveSdpWithSdpaAdapter; }

@@ -70,5 +70,24 @@ class NullStreamBuf : public std::streambuf {
   std::streamsize xsputn(const char*, std::streamsize n) override { return n; }
 };
 
+// A reference solver's answer to `model` (given to it as LinearizeLogDet(model))
+// as an SdpResult, for the SdpSolverFunction adapters of tests/bench/: x cut
+// back to the model's variables and the objective re-evaluated on the model
+// (log det Z for (19), c'x + constant otherwise); duals and residuals are not
+// filled (the calib callers do not use them).
+inline SdpResult ReferenceToSdpResult(const SdpModel& model, const ReferenceResult& ref,
+                                      const std::string& solver_name) {
+  SdpResult r;
+  r.status = ref.status;
+  r.iterations = ref.iterations;
+  r.message = solver_name + ": " + ref.phase;
+  if (ref.x.size() >= model.num_vars()) {
+    r.x = ref.x.head(model.num_vars());
+    r.objective = model.EvaluateObjective(r.x);
+  }
+  r.dual_objective = ref.dual_objective;
+  return r;
+}
+
 }  // namespace sdp_test
 }  // namespace quarch
