@@ -332,19 +332,8 @@ TEST(DsdpReference, LmStep22) {
     // against DSDP here (observed up to ~2e-2 of F'F): that is our solver's
     // accuracy, not the adapter's; the closed form below checks DSDP.
     Compare(m, &s, Identity, ftf, kLmTolerance, /*inaccurate_tolerance=*/1.0);
-    Eigen::Matrix3d H;
-    Eigen::Vector3d g;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) H(i, j) = m.lmi(0)(i, j).constant();
-      g(i) = -0.5 * m.lmi(0)(3, 3).coeff(i);
-    }
-    Eigen::VectorXd xu(4);
-    xu.head<3>() = -H.ldlt().solve(g);
-    xu(3) = ftf - g.dot(H.ldlt().solve(g));
-    double margin = std::numeric_limits<double>::infinity();
-    for (int k = 1; k < m.num_lmis(); ++k) {
-      margin = std::min(margin, m.EvaluateLmi(k, xu).selfadjointView<Eigen::Lower>().eigenvalues().minCoeff());
-    }
+    double margin = 0.0;
+    const Eigen::VectorXd xu = LmStepClosedForm(m, &margin);
     if (margin > 1e-9) {
       const ReferenceResult r = SolveWithDsdp(m, TestOptions());
       if (!r.confident) continue;

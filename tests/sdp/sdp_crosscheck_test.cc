@@ -179,17 +179,8 @@ TEST(SdpCrossCheck, LmStep22) {
     const SdpModel m = LmStepModel(rng, d, QuarchPlane(d));
     const double ftf = -m.lmi(0)(3, 3).constant();
     Compare(m, &s, Identity, ftf, 1.0);  // per-instance bound vs SDPA: see the stats below
-    Eigen::Matrix3d H;
-    Eigen::Vector3d g;
-    for (int i = 0; i < 3; ++i) {
-      for (int j = 0; j < 3; ++j) H(i, j) = m.lmi(0)(i, j).constant();
-      g(i) = -0.5 * m.lmi(0)(3, 3).coeff(i);
-    }
-    Eigen::VectorXd xu(4);
-    xu.head<3>() = -H.ldlt().solve(g);
-    xu(3) = ftf - g.dot(H.ldlt().solve(g));
-    double margin = std::numeric_limits<double>::infinity();
-    for (int k = 1; k < m.num_lmis(); ++k) margin = std::min(margin, MinEig(m.EvaluateLmi(k, xu)));
+    double margin = 0.0;
+    const Eigen::VectorXd xu = LmStepClosedForm(m, &margin);
     if (margin > 1e-9) {
       const SdpResult r = SolveSdp(m);
       ASSERT_TRUE(r.usable()) << r.message;

@@ -4,7 +4,9 @@
 // DAQ rank-3 + chirality pruning LMIs (11), (13) (as their margin problem).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -185,6 +187,32 @@ inline Eigen::Vector4d QuarchPlane(const QuarchData& d) {
   Eigen::Vector4d p = r.x.head<4>();
   if (std::abs(p(3)) < 1e-3) p(3) = 1e-3;
   return p / p(3);
+}
+
+// The unconstrained minimiser (d, delta) of an LmStepModel (its first LMI,
+// [H g; g' F'F - delta] >= 0 read from the constants: d = -H^-1 g,
+// delta = F'F - g'H^-1 g) and the smallest eigenvalue of the other LMIs
+// there: when that margin is positive, it is the SDP's optimum (a closed
+// form for the cross-checks).
+inline Eigen::VectorXd LmStepClosedForm(const SdpModel& m, double* margin) {
+  Eigen::Matrix3d H;
+  Eigen::Vector3d g;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) H(i, j) = m.lmi(0)(i, j).constant();
+    g(i) = -0.5 * m.lmi(0)(3, 3).coeff(i);
+  }
+  const double ftf = -m.lmi(0)(3, 3).constant();
+  Eigen::VectorXd xu(4);
+  xu.head<3>() = -H.ldlt().solve(g);
+  xu(3) = ftf - g.dot(H.ldlt().solve(g));
+  *margin = std::numeric_limits<double>::infinity();
+  for (int k = 1; k < m.num_lmis(); ++k) {
+    const Eigen::MatrixXd F = m.EvaluateLmi(k, xu);
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (F + F.transpose()),
+                                                            Eigen::EigenvaluesOnly);
+    *margin = std::min(*margin, es.eigenvalues()(0));
+  }
+  return xu;
 }
 
 // DAQ pruning test at `views` views: rank-3 LMIs (11) for i = 2..n, the
