@@ -343,6 +343,8 @@ class Ipm {
   Eigen::HouseholderQR<MatrixXd> qr_;
   int rows_ = 0;  // rows of A~ in S_ (without the regularisation rows)
   MatrixXd R_;    // R'R = M = A~'A~ (+ tiny regularisation)
+  MatrixXd M_;    // M (lower triangle), for the Cholesky path
+  Eigen::LLT<MatrixXd> llt_;
   VectorXd x2_;
   double t2_ = 0.0;  // c'x2 + h~'z2
   std::vector<BMat> z2_;
@@ -422,6 +424,23 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   // conditioned problems (e.g. the LM step (22)). A tiny Tikhonov row block
   // keeps R invertible.
   const double reg = 1e-14 * std::max(1.0, S_.topRows(row).colwise().squaredNorm().maxCoeff());
+  // When M is well conditioned, forming it (a rank update, ~1/4 of the QR's
+  // flops) and its Cholesky factor R'R = M + reg I lose nothing that the
+  // refinement step in SolveSchur does not recover: the QR is needed only
+  // when the factor's diagonal spreads by more than kCholeskyMinDiagonalRatio
+  // (cond(M) >= 1e8), e.g. near the optimum of the LM step (22).
+  constexpr double kCholeskyMinDiagonalRatio = 1e-4;
+  M_.setZero(m_, m_);
+  M_.selfadjointView<Eigen::Lower>().rankUpdate(S_.topRows(row).transpose());
+  M_.diagonal().array() += reg;
+  llt_.compute(M_);
+  if (llt_.info() == Eigen::Success) {
+    const auto d = llt_.matrixLLT().diagonal();
+    if (d.allFinite() && d.minCoeff() > kCholeskyMinDiagonalRatio * d.maxCoeff()) {
+      R_ = llt_.matrixU();
+      return true;
+    }
+  }
   S_.bottomRows(m_) = std::sqrt(reg) * MatrixXd::Identity(m_, m_);
   qr_.compute(S_);
   R_ = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>();
@@ -814,8 +833,9 @@ ConeSolution SolveCone(const ConeProblem& P0, const SdpOptions& options) {
           if (rmax(r) > 0) f(r) = 1.0 / std::sqrt(rmax(r));
         }
         beta[k] = beta[k].cwiseProduct(f);
-        b.h = f.asDiagonal() * b.h * f.asDiagonal();
-        for (MatrixXd& C : b.coef) C = f.asDiagonal() * C * f.asDiagonal();
+        const MatrixXd ff = f * f.transpose();
+        b.h.array() *= ff.array();
+        for (MatrixXd& C : b.coef) C.array() *= ff.array();
       }
       for (int l = 0; l < P.num_lp(); ++l) {
         const double rmax = m > 0 ? P.A_lp.row(l).cwiseAbs().maxCoeff() : 0.0;

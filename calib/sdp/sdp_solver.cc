@@ -30,19 +30,36 @@ double MinEigenvalue(const MatrixXd& S) {
   return es.eigenvalues()(0);
 }
 
+// -min(0, smallest eigenvalue of S): 0 when a Cholesky factorisation shows
+// S > 0 (the common case), else from the eigenvalues.
+double NegativePart(const MatrixXd& S) {
+  if (S.rows() == 0) return 0.0;
+  Eigen::LLT<MatrixXd> llt(S);
+  if (llt.info() == Eigen::Success) return 0.0;
+  return std::max(0.0, -MinEigenvalue(S));
+}
+
 void AddAffineBlock(const AffineMatrix& F, ConeProblem* P) {
+  // All coefficient matrices in one pass over the entries.
   const int n = F.rows();
   const int nv = std::min(F.num_vars(), P->m);
+  std::vector<MatrixXd> all(nv, MatrixXd::Zero(n, n));
+  MatrixXd h(n, n);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      const AffineExpr& e = F(i, j);
+      h(i, j) = e.constant();
+      const int ne = std::min(e.num_vars(), nv);
+      for (int v = 0; v < ne; ++v) all[v](i, j) = e.coeffs()(v);
+    }
+  }
   std::vector<int> vars;
   std::vector<MatrixXd> coef;
   for (int v = 0; v < nv; ++v) {
-    MatrixXd C = F.Coefficient(v);
-    if (C.cwiseAbs().maxCoeff() == 0.0) continue;
+    if (all[v].cwiseAbs().maxCoeff() == 0.0) continue;
     vars.push_back(v);
-    coef.push_back(std::move(C));
+    coef.push_back(std::move(all[v]));
   }
-  MatrixXd h = F.Coefficient(-1);
-  (void)n;
   P->AddBlock(h, vars, coef);
 }
 
@@ -334,7 +351,7 @@ SdpResult SolveSdp(const SdpModel& model, const SdpOptions& options) {
   double pres = 0.0, gap = 0.0, hz = 0.0;
   for (size_t k = 0; k < P0.blocks.size(); ++k) {
     const MatrixXd S = BlockSlack(P0.blocks[k], x);
-    pres = std::max(pres, -MinEigenvalue(S));
+    pres = std::max(pres, NegativePart(S));
     gap += S.cwiseProduct(s.z[k]).sum();
     hz += P0.blocks[k].h.cwiseProduct(s.z[k]).sum();
   }
