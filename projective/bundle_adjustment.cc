@@ -6,6 +6,7 @@
 #include <iostream>
 #include <thread>
 
+#include "calib/util/bundle_adjustment_solver_options.h"
 #include "calib/util/check.h"
 #include "calib/util/timer.h"
 #include "projective/normalization.h"
@@ -92,23 +93,16 @@ bool RunProjectiveBundleAdjustmentPass(const ProjectiveBundleAdjustmentOptions& 
     problem.SetManifold(cameras[i].data(), new ceres::SphereManifold<12>());
     ordering->AddElementToGroup(cameras[i].data(), 1);
   }
-  ceres::Solver::Options so;
-  so.linear_solver_ordering.reset(ordering);
-  if (m <= options.max_views_sparse_schur) {
-    so.linear_solver_type = ceres::SPARSE_SCHUR;
-  } else {
-    so.linear_solver_type = ceres::ITERATIVE_SCHUR;
-    so.preconditioner_type = ceres::SCHUR_JACOBI;
-  }
-  so.max_num_iterations = options.max_num_iterations;
-  so.function_tolerance = options.function_tolerance;
-  so.gradient_tolerance = options.gradient_tolerance;
-  so.parameter_tolerance = options.parameter_tolerance;
-  so.num_threads = options.num_threads > 0
-                       ? options.num_threads
-                       : std::max(1u, std::thread::hardware_concurrency());
-  so.minimizer_progress_to_stdout = options.verbose;
-  so.logging_type = options.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
+  BundleAdjustmentSolverSettings settings;
+  settings.num_views = m;
+  settings.max_views_sparse_schur = options.max_views_sparse_schur;
+  settings.max_num_iterations = options.max_num_iterations;
+  settings.function_tolerance = options.function_tolerance;
+  settings.gradient_tolerance = options.gradient_tolerance;
+  settings.parameter_tolerance = options.parameter_tolerance;
+  settings.num_threads = options.num_threads;
+  settings.verbose = options.verbose;
+  ceres::Solver::Options so = BundleAdjustmentSolverOptions(settings, ordering);
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   if (options.verbose) std::cout << summary.FullReport() << std::endl;
