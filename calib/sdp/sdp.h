@@ -204,7 +204,13 @@ struct SdpOptions {
   double step_fraction = 0.99;
   // Equilibrate blocks and variables (Ruiz scaling) before solving.
   bool scale = true;
-  int scaling_passes = 10;
+  // Ruiz passes. One pass (each block row and variable column scaled by the
+  // square root of its largest entry once) is the default: on 300 seeded
+  // instances per class, 10 passes gave the same statuses and objectives
+  // (within 3e-8) with 1.2x the time, and on the raw LM step (22) 123 of 300
+  // solves ended kSolvedInaccurate (1 pass: 36; 0 passes: 10, but QUARCH
+  // (19) loses accuracy and the random classes need more iterations).
+  int scaling_passes = 1;
   // Rank tolerance for eliminating the equalities (relative to ||E||).
   double equality_rank_tolerance = 1e-12;
   // Print one line per iteration to stdout.
