@@ -331,8 +331,7 @@ TEST(DsdpReference, Quarch19) {
 // ~1e-4 of F'F of the closed form (max 1.09e-4 over the 425 confident of 500
 // instances; at the benchmark's 1e-7: ~1e-3, like SDPA at 1e-7, see
 // sdp_crosscheck_test), and it is checked to 2e-4. Against the bundled
-// solver the check is 1e-3 of F'F: where ours ends kSolvedInaccurate it is
-// the less accurate one (the known limitation noted in sdp_crosscheck_test).
+// solver the check is 1e-3 of F'F (observed 1.09e-4: DSDP's own error).
 constexpr double kLmClosedFormTolerance = 2e-4;
 constexpr double kLmTolerance = 1e-3;
 
@@ -349,9 +348,9 @@ TEST(DsdpReference, LmStep22) {
     const SdpModel m = LmStepModel(rng, d, QuarchPlane(d));
     // delta is in [0, F'F]: relative to F'F.
     const double ftf = -m.lmi(0)(3, 3).constant();
-    // Where ours is kSolvedInaccurate (a stalled solve) it is not checked
-    // against DSDP here (observed up to ~2e-2 of F'F): that is our solver's
-    // accuracy, not the adapter's; the closed form below checks DSDP.
+    // Where ours is kSolvedInaccurate (a stalled solve, 52 of 500) it is not
+    // checked against DSDP here (observed up to 1.8e-5 of F'F): that is our
+    // solver's accuracy, not the adapter's; the closed form below checks DSDP.
     Compare(m, &s, Identity, ftf, kLmTolerance, /*inaccurate_tolerance=*/1.0);
     double margin = 0.0;
     const Eigen::VectorXd xu = LmStepClosedForm(m, &margin);

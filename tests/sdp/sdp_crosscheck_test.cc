@@ -198,10 +198,11 @@ TEST(SdpCrossCheck, LmStep22) {
       closed_form, within_1e6, within_1e3, max_closed_diff);
   EXPECT_EQ(s.status_mismatch, 0);
   EXPECT_GT(closed_form, kInstances / 10);
-  // Known limitation (see the report of issue 3): delta ~ 1e-6 against data
-  // up to ~1e4 is not always resolved to 1e-6 relative.
-  EXPECT_GE(within_1e6, 0.6 * closed_form);
-  EXPECT_GE(within_1e3, 0.9 * closed_form);
+  // delta ~ 1e-6 against data up to ~1e4: with one equilibration pass
+  // (SdpOptions::scaling_passes) 499 of 499 within 1e-6 of F'F, max 8.5e-7
+  // (with 10 passes it was 366 of 499, max 7.5e-2).
+  EXPECT_GE(within_1e6, 0.99 * closed_form);
+  EXPECT_EQ(within_1e3, closed_form);
 }
 
 TEST(SdpCrossCheck, DaqPruning) {
