@@ -137,7 +137,64 @@ bool ShiftedIsPositiveDefinite(const Mat& E, double alpha) {
 // Jacobi SVD of P is used instead when L_min / L_max < 1e-3 (on the central
 // path all L_i equal sqrt(mu), so this is the rare case).
 template <typename Mat, typename BMat, typename BVec>
+bool NtScalingGeneral(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam);
+
+// Eigen-decomposition A = V diag(ev) V' of a symmetric 2x2 matrix by one
+// Jacobi rotation (Golub & Van Loan, Matrix Computations, 8.5.2: the
+// rotation that zeroes the off-diagonal entry, t = tan theta the smaller
+// root of t^2 + 2 tau t - 1 = 0), ev ascending. Exact up to rounding, and
+// several times cheaper than the general tridiagonal QR for this size (the
+// QUARCH LMIs (11) / (15) are 2x2: one NT scaling per pair per iteration).
+inline void SymmetricEigen2(const Eigen::Matrix2d& A, Eigen::Vector2d* ev, Eigen::Matrix2d* V) {
+  const double a = A(0, 0), b = 0.5 * (A(0, 1) + A(1, 0)), c = A(1, 1);
+  double cs = 1.0, sn = 0.0, l0 = a, l1 = c;
+  if (b != 0.0) {
+    const double tau = (c - a) / (2.0 * b);
+    const double t = (tau >= 0 ? 1.0 : -1.0) / (std::abs(tau) + std::hypot(1.0, tau));
+    cs = 1.0 / std::hypot(1.0, t);
+    sn = t * cs;
+    l0 = a - t * b;
+    l1 = c + t * b;
+  }
+  // Columns (cs, -sn) and (sn, cs) are the eigenvectors of l0 and l1.
+  if (l0 <= l1) {
+    *ev << l0, l1;
+    *V << cs, sn, -sn, cs;
+  } else {
+    *ev << l1, l0;
+    *V << sn, cs, cs, -sn;
+  }
+}
+
+template <typename Mat, typename BMat, typename BVec>
 bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
+  if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
+    // The 2x2 case with the closed-form eigen-decomposition (same formulas
+    // as the general case below).
+    Eigen::LLT<Mat> ls(S), lz(Z);
+    if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
+    const Mat Ls = ls.matrixL();
+    const Mat Lz = lz.matrixL();
+    const Mat P = Lz.transpose() * Ls;
+    Eigen::Vector2d ev;
+    Eigen::Matrix2d V;
+    SymmetricEigen2(P.transpose() * P, &ev, &V);
+    if (ev(0) > 1e-6 * ev(1) && std::isfinite(ev(1))) {
+      const Eigen::Vector2d l = ev.cwiseSqrt();
+      *lam = l;
+      const Eigen::Vector2d isq = l.cwiseSqrt().cwiseInverse();
+      const Mat U = P * V * l.cwiseInverse().asDiagonal();
+      *rt = Ls * V * isq.asDiagonal();
+      *Qt = isq.asDiagonal() * U.transpose() * Lz.transpose();
+      return true;
+    }
+    // Badly separated scales: the SVD below, as in the general case.
+  }
+  return NtScalingGeneral(S, Z, rt, Qt, lam);
+}
+
+template <typename Mat, typename BMat, typename BVec>
+bool NtScalingGeneral(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   Eigen::LLT<Mat> ls(S), lz(Z);
   if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
   const Mat Ls = ls.matrixL();
