@@ -51,6 +51,7 @@
 //   build/bin/sdp_benchmark [--instances N] [--class quarch19,lm22,daq]
 //                           [--reference sdpa|dsdp|both] [--sdpa_epsilon E]
 //                           [--dsdp_epsilon E] [--ours_only] [--repeat R]
+//                           [--scaling_passes P]
 // (default N = 40 per row, R = 3.) Each solver solves each instance R times
 // in a row and its time for the instance is the median of those R (every
 // solver alike: a single cold solve right after another solver ran measures
@@ -115,6 +116,9 @@ int Main(int argc, char** argv) {
   int instances = 40;
   int repeat = 3;
   bool ours_only = false;
+  // Ours with SdpOptions' defaults; --scaling_passes P compares equilibration
+  // settings (e.g. 10 vs the default 1) on the same instances.
+  SdpOptions ours_options;
   std::string classes = "quarch19,lm22,daq";
 #ifdef QUARCH_HAVE_DSDP
   std::string reference = "both";
@@ -136,6 +140,8 @@ int Main(int argc, char** argv) {
       sdpa_options.epsilon = std::atof(argv[++i]);
     } else if (std::strcmp(argv[i], "--dsdp_epsilon") == 0 && has_value) {
       dsdp_options.epsilon = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--scaling_passes") == 0 && has_value) {
+      ours_options.scaling_passes = std::max(0, std::atoi(argv[++i]));
     } else if (std::strcmp(argv[i], "--ours_only") == 0) {
       ours_only = true;
     } else {
@@ -197,7 +203,7 @@ int Main(int argc, char** argv) {
       for (int r = 0; r < repeat; ++r) {
         const double cpu0 = sdp_test::ProcessCpuMs();
         Timer timer;
-        ours = SolveSdp(model);
+        ours = SolveSdp(model, ours_options);
         wall_r.push_back(1e3 * timer.ElapsedSeconds());
         cpu_r.push_back(sdp_test::ProcessCpuMs() - cpu0);
       }
