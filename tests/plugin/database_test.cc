@@ -264,9 +264,13 @@ void ExpectSameContents(const DatabaseNewContents& a, const DatabaseContents& b)
     EXPECT_EQ(ga.config, gb.config);
     EXPECT_EQ(ga.inlier_matches, gb.inlier_matches);
     ASSERT_EQ(ga.F.has_value(), gb.F.has_value());
-    if (ga.F) EXPECT_EQ(*ga.F, *gb.F);  // exact
+    if (ga.F) {
+      EXPECT_EQ(*ga.F, *gb.F);  // exact
+    }
     ASSERT_EQ(ga.E.has_value(), gb.E.has_value());
-    if (ga.E) EXPECT_EQ(*ga.E, *gb.E);
+    if (ga.E) {
+      EXPECT_EQ(*ga.E, *gb.E);
+    }
     EXPECT_EQ(ga.H.has_value(), gb.H.has_value());
   }
 }
@@ -574,7 +578,9 @@ void ExpectRejected(const std::string& path, const std::string& message, const T
   EXPECT_EQ(r.err.rfind("ERROR: ", 0), 0u) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   EXPECT_EQ(fs::exists(path), existed);
-  if (existed) EXPECT_TRUE(ReadBytes(path) == before) << "the file changed";
+  if (existed) {
+    EXPECT_TRUE(ReadBytes(path) == before) << "the file changed";
+  }
   EXPECT_FALSE(fs::exists(path + "-wal"));
 }
 

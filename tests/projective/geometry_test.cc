@@ -242,8 +242,11 @@ TEST(Resection, RansacRejectsOutliersAndChoosesTheSign) {
   // Same camera as the truth up to a positive scale.
   const Matrix34d a = P / P.norm(), b = P_true / P_true.norm();
   EXPECT_LT((a - b).norm(), 0.02);
-  for (size_t k = 0; k < x.size(); ++k)
-    if (truth[k]) EXPECT_GT(ProjectiveDepth(P, X[k]), 0);
+  for (size_t k = 0; k < x.size(); ++k) {
+    if (truth[k]) {
+      EXPECT_GT(ProjectiveDepth(P, X[k]), 0);
+    }
+  }
 }
 
 TEST(Triangulation, ExactAndChiralityConsistent) {
