@@ -136,9 +136,6 @@ bool ShiftedIsPositiveDefinite(const Mat& E, double alpha) {
 // error ~ eps * (L_max / L_min)^2 in the small singular values, so the
 // Jacobi SVD of P is used instead when L_min / L_max < 1e-3 (on the central
 // path all L_i equal sqrt(mu), so this is the rare case).
-template <typename Mat, typename BMat, typename BVec>
-bool NtScalingGeneral(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam);
-
 // Eigen-decomposition A = V diag(ev) V' of a symmetric 2x2 matrix by one
 // Jacobi rotation (Golub & Van Loan, Matrix Computations, 8.5.2: the
 // rotation that zeroes the off-diagonal entry, t = tan theta the smaller
@@ -168,50 +165,40 @@ inline void SymmetricEigen2(const Eigen::Matrix2d& A, Eigen::Vector2d* ev, Eigen
 
 template <typename Mat, typename BMat, typename BVec>
 bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
-  if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
-    // The 2x2 case with the closed-form eigen-decomposition (same formulas
-    // as the general case below).
-    Eigen::LLT<Mat> ls(S), lz(Z);
-    if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
-    const Mat Ls = ls.matrixL();
-    const Mat Lz = lz.matrixL();
-    const Mat P = Lz.transpose() * Ls;
-    Eigen::Vector2d ev;
-    Eigen::Matrix2d V;
-    SymmetricEigen2(P.transpose() * P, &ev, &V);
-    if (ev(0) > 1e-6 * ev(1) && std::isfinite(ev(1))) {
-      const Eigen::Vector2d l = ev.cwiseSqrt();
-      *lam = l;
-      const Eigen::Vector2d isq = l.cwiseSqrt().cwiseInverse();
-      const Mat U = P * V * l.cwiseInverse().asDiagonal();
-      *rt = Ls * V * isq.asDiagonal();
-      *Qt = isq.asDiagonal() * U.transpose() * Lz.transpose();
-      return true;
-    }
-    // Badly separated scales: the SVD below, as in the general case.
-  }
-  return NtScalingGeneral(S, Z, rt, Qt, lam);
-}
-
-template <typename Mat, typename BMat, typename BVec>
-bool NtScalingGeneral(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   Eigen::LLT<Mat> ls(S), lz(Z);
   if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
   const Mat Ls = ls.matrixL();
   const Mat Lz = lz.matrixL();
   const Mat P = Lz.transpose() * Ls;
   {
+    // P'P = V diag(ev) V', ev ascending: closed form for 2x2 blocks (the
+    // QUARCH LMIs), Eigen's symmetric eigensolver otherwise.
     const Mat PtP = P.transpose() * P;
-    Eigen::SelfAdjointEigenSolver<Mat> es(PtP);
-    if (es.info() == Eigen::Success) {
-      const auto& ev = es.eigenvalues();  // ascending
+    Mat V;
+    Eigen::Matrix<double, Mat::RowsAtCompileTime, 1> ev;
+    bool ok = true;
+    if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
+      Eigen::Vector2d ev2;
+      Eigen::Matrix2d V2;
+      SymmetricEigen2(PtP, &ev2, &V2);
+      ev = ev2;
+      V = V2;
+    } else {
+      Eigen::SelfAdjointEigenSolver<Mat> es(PtP);
+      ok = es.info() == Eigen::Success;
+      if (ok) {
+        ev = es.eigenvalues();
+        V = es.eigenvectors();
+      }
+    }
+    if (ok) {
       const double emax = ev(ev.size() - 1);
       if (ev(0) > 1e-6 * emax && std::isfinite(emax)) {
         *lam = ev.cwiseSqrt();
         const BVec isq = lam->cwiseSqrt().cwiseInverse();
         const BVec il = lam->cwiseInverse();
-        const Mat U = P * es.eigenvectors() * il.asDiagonal();
-        *rt = Ls * es.eigenvectors() * isq.asDiagonal();
+        const Mat U = P * V * il.asDiagonal();
+        *rt = Ls * V * isq.asDiagonal();
         *Qt = isq.asDiagonal() * U.transpose() * Lz.transpose();
         return true;
       }
@@ -474,12 +461,12 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   }
   if (m_ == 0) return true;
   rows_ = row;
-  // M = A~'A~ is not factored directly: a QR factorisation of the stacked
-  // scaled constraint matrix A~ (symmetric entries weighted so that the row
-  // inner products give traces) yields R with R'R = M and cond(R) =
-  // sqrt(cond(M)), which keeps the dual residual from stagnating on badly
-  // conditioned problems (e.g. the LM step (22)). A tiny Tikhonov row block
-  // keeps R invertible.
+  // When M = A~'A~ is ill conditioned it is not factored directly: a QR
+  // factorisation of the stacked scaled constraint matrix A~ (symmetric
+  // entries weighted so that the row inner products give traces) yields R
+  // with R'R = M and cond(R) = sqrt(cond(M)), which keeps the dual residual
+  // from stagnating on badly conditioned problems (e.g. the LM step (22)).
+  // A tiny Tikhonov term keeps R invertible.
   const double reg = 1e-14 * std::max(1.0, S_.topRows(row).colwise().squaredNorm().maxCoeff());
   // When M is well conditioned, forming it (a rank update, ~1/4 of the QR's
   // flops) and its Cholesky factor R'R = M + reg I lose nothing that the
