@@ -85,6 +85,8 @@ struct BlockStateT {
   BMat ht;               // Q h Q'
   BMat rz, rzt;          // residual s - A x - h tau, and Q rz Q'
   BMat dsa, dza, ds, dz, u, z1, z2, tmp, dcomp;
+  BMat r_new, Q_new;  // the scaling update of the step being taken
+  BVec lam_new;
   BMat h;                   // the block's data (copied from ConeBlock)
   std::vector<BMat> coef;
 };
@@ -146,9 +148,13 @@ inline void SymmetricEigen2(const Eigen::Matrix2d& A, Eigen::Vector2d* ev, Eigen
   const double a = A(0, 0), b = 0.5 * (A(0, 1) + A(1, 0)), c = A(1, 1);
   double cs = 1.0, sn = 0.0, l0 = a, l1 = c;
   if (b != 0.0) {
+    // sqrt(1 + tau^2) without std::hypot (several times slower; this runs
+    // once per 2x2 block per iteration): tau^2 overflows only for
+    // |tau| > 1e154, where sqrt(1 + tau^2) = |tau| to double precision.
     const double tau = (c - a) / (2.0 * b);
-    const double t = (tau >= 0 ? 1.0 : -1.0) / (std::abs(tau) + std::hypot(1.0, tau));
-    cs = 1.0 / std::hypot(1.0, t);
+    const double at = std::abs(tau);
+    const double t = (tau >= 0 ? 1.0 : -1.0) / (at + (at < 1e150 ? std::sqrt(1.0 + at * at) : at));
+    cs = 1.0 / std::sqrt(1.0 + t * t);  // |t| <= 1
     sn = t * cs;
     l0 = a - t * b;
     l1 = c + t * b;
@@ -361,7 +367,8 @@ class Ipm {
  private:
   void ComputeResiduals();
   bool FactorSchur();
-  VectorXd SolveSchur(const VectorXd& b) const;
+  // *x = M^-1 b (x must not alias b).
+  void SolveSchur(const VectorXd& b, VectorXd* x);
   // Solves the Newton system with the given complementarity right-hand sides
   // (stored in BlockState::dcomp / dcomp_lp_) and eta; fills ds, dz (scaled),
   // dx_, dtau_, dkappa_.
@@ -394,6 +401,8 @@ class Ipm {
   std::vector<BMat> z2_;
   VectorXd z2l_;
   VectorXd dx_;
+  // Work vectors of SolveSchur / SolveNewton (kept to avoid reallocation).
+  VectorXd schur_ax_, schur_r_, rhs_, x1_, ul_, z1l_;
   double dtau_ = 0.0, dkappa_ = 0.0;
 };
 
@@ -495,27 +504,33 @@ bool Ipm<BMat, BVec>::FactorSchur() {
 }
 
 template <typename BMat, typename BVec>
-VectorXd Ipm<BMat, BVec>::SolveSchur(const VectorXd& b) const {
-  if (m_ == 0) return VectorXd();
-  auto solve = [&](const VectorXd& v) {
-    VectorXd y = R_.transpose().triangularView<Eigen::Lower>().solve(v);
-    return VectorXd(R_.triangularView<Eigen::Upper>().solve(y));
+void Ipm<BMat, BVec>::SolveSchur(const VectorXd& b, VectorXd* x) {
+  if (m_ == 0) {
+    x->resize(0);
+    return;
+  }
+  // R'R y = v in place.
+  auto solve = [&](VectorXd* v) {
+    R_.transpose().template triangularView<Eigen::Lower>().solveInPlace(*v);
+    R_.template triangularView<Eigen::Upper>().solveInPlace(*v);
   };
-  VectorXd x = solve(b);
+  *x = b;
+  solve(x);
   // One step of iterative refinement against the unregularised M = A~'A~,
   // its residual from two products with A~ (cheaper than forming M).
   const auto A = S_.topRows(rows_);
-  const VectorXd Ax = A * x;
-  VectorXd r = b;
-  r.noalias() -= A.transpose() * Ax;
-  x += solve(r);
-  return x;
+  schur_ax_.noalias() = A * *x;
+  schur_r_ = b;
+  schur_r_.noalias() -= A.transpose() * schur_ax_;
+  solve(&schur_r_);
+  *x += schur_r_;
 }
 
 template <typename BMat, typename BVec>
 void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   // u = lam \ dcomp; right-hand side of the Schur system.
-  VectorXd rhs = eta * rx_;
+  VectorXd& rhs = rhs_;
+  rhs = eta * rx_;
   for (size_t k = 0; k < B_.size(); ++k) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
@@ -528,13 +543,15 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
       for (size_t j = 0; j < b.vars.size(); ++j) rhs(b.vars[j]) += CMp<N>(st.At[j]).cwiseProduct(z1).sum();
     });
   }
-  VectorXd ul, z1l;
+  VectorXd& ul = ul_;
+  VectorXd& z1l = z1l_;
   if (P_.num_lp() > 0) {
     ul = dcomp_lp_.cwiseQuotient(laml_);
     z1l = ul + eta * rzl_.cwiseQuotient(rl_);
     rhs.noalias() += Atl_.transpose() * z1l;
   }
-  const VectorXd x1 = SolveSchur(rhs);
+  SolveSchur(rhs, &x1_);
+  const VectorXd& x1 = x1_;
   double t1 = P_.c.dot(x1);
   for (size_t k = 0; k < B_.size(); ++k) {
     const ConeBlock& b = P_.blocks[k];
@@ -756,7 +773,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       return finish(SdpStatus::kNumericalError, "Schur complement factorisation failed", it);
     }
     {
-      VectorXd rhs2 = -P_.c;
+      VectorXd& rhs2 = rhs_;
+      rhs2 = -P_.c;
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = P_.blocks[k];
         DispatchSize(B_[k].n, [&](auto nc) {
@@ -768,7 +786,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
         });
       }
       if (nl > 0) rhs2.noalias() -= Atl_.transpose() * htl_;
-      x2_ = SolveSchur(rhs2);
+      SolveSchur(rhs2, &x2_);
       t2_ = P_.c.dot(x2_);
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = P_.blocks[k];
@@ -790,7 +808,10 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     const double mu = (sz + tau_ * kappa_) / (nu + 1);
 
     // Predictor (affine scaling).
-    for (BlockState& st : B_) st.dcomp = -BMat(st.lam.cwiseAbs2().asDiagonal());
+    for (BlockState& st : B_) {
+      st.dcomp.setZero(st.n, st.n);
+      st.dcomp.diagonal() = -st.lam.cwiseAbs2();
+    }
     dcomp_lp_ = -laml_.cwiseAbs2();
     SolveNewton(1.0, -tau_ * kappa_);
     const double alpha_a = StepLength(1.0);
@@ -822,14 +843,12 @@ ConeSolution Ipm<BMat, BVec>::Run() {
 
     // Update: all new scalings first, so that a failure leaves the iterate intact.
     // Backtrack (halve the step) if rounding makes a new iterate indefinite.
-    std::vector<BMat> new_r(B_.size()), new_Q(B_.size());
-    std::vector<BVec> new_lam(B_.size());
     bool scaled = false;
     for (int bt = 0; bt < 8 && !scaled; ++bt, alpha *= 0.5) {
       scaled = true;
       for (size_t k = 0; k < B_.size() && scaled; ++k) {
         BlockState& st = B_[k];
-        scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &new_r[k], &new_Q[k], &new_lam[k]);
+        scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &st.r_new, &st.Q_new, &st.lam_new);
       }
       if (scaled) break;
     }
@@ -838,8 +857,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     }
     for (size_t k = 0; k < B_.size(); ++k) {
       BlockState& st = B_[k];
-      st.lam = new_lam[k];
-      UpdateScaling(new_r[k], new_Q[k], st.lam, &st.r, &st.Q, &st.s, &st.z);
+      st.lam = st.lam_new;
+      UpdateScaling(st.r_new, st.Q_new, st.lam, &st.r, &st.Q, &st.s, &st.z);
     }
     if (nl > 0) {
       const VectorXd snew = rl_.cwiseProduct(laml_ + alpha * dsl_);
