@@ -110,7 +110,9 @@ struct ConstrainedLmOptions {
   double initial_lambda = 1e-3;       // default 1e-3
   // kPaper only (mu, rejection_factor, gain_ratio_update, scale_aware_mu):
   double mu = 0.5;                    // default 0.5 (paper, Sec. 5)
-  int max_iterations = 50;            // default 50 (SDPs solved)
+  // (50 cut off runs that were converging: seed 1, 4 views, 2 px, trial 8
+  // of quarch_benchmark reached QUARCH-M's minimum after 56 SDPs.)
+  int max_iterations = 100;           // default 100 (SDPs solved)
   // Steps tried (with or without an SDP), as LevenbergMarquardtOptions::max_iterations.
   int max_steps = 200;                // default 200
   // Where the LM step d_free = -(J'J + mu I)^-1 J'F satisfies the LMIs, take
