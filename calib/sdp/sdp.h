@@ -351,8 +351,10 @@ SdpModel MarginModel(const SdpModel& model, const FeasibilityOptions& options = 
 // feasible set of `model` (objective ignored). Quasi-convex; solved by
 // bisection on lambda, each step a margin problem
 //   maximize t  s.t.  A(x) - lambda B(x) >= t I / s, model constraints, t <= 1,
-// lambda feasible iff t* >= -tolerance; the lower end is raised by the
-// generalized eigenvalue evaluated at each witness when B(x) > 0.
+// lambda feasible iff t* >= -margin_tolerance; the lower end is the
+// generalized eigenvalue the witness attains when B(x) > 0 (recomputed, so
+// that x attains lambda exactly, not only within the margin tolerance).
+// Cross-checked against DSDP on 500 instances (dsdp_reference_test).
 struct GevOptions {
   SdpOptions sdp;
   // Initial bracket [lambda_lower, lambda_upper]; the upper end is doubled
@@ -382,8 +384,9 @@ const char* GevStatusToString(GevStatus status);
 struct GevResult {
   GevStatus status = GevStatus::kNumericalError;
   std::string message;
-  // Largest lambda proven feasible (attained by x) and smallest proven
-  // infeasible.
+  // Largest lambda proven feasible (attained by x: lambda_min(A(x), B(x)) >=
+  // lambda when B(x) > 0) and smallest found infeasible (up to the margin
+  // tolerance).
   double lambda = 0.0;
   double lambda_upper = 0.0;
   Eigen::VectorXd x;

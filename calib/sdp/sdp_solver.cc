@@ -596,10 +596,18 @@ GevResult MaximizeMinGeneralizedEigenvalue(const SdpModel& model, const AffineMa
       return result;
     }
     if (pm.feasible) {
-      lo = mid;
-      xlo = pm.x;
+      // The witness attains its own generalized eigenvalue g (when B(x) > 0),
+      // which can lie a hair below mid (its margin is only >= -tolerance):
+      // lambda is g, so that the witness attains lambda exactly. If g does
+      // not improve on lo, mid is the optimum within the margin tolerance.
       const double g = gev_at(pm.x);
-      if (g > lo && g < hi) lo = g;
+      const double attained = std::isfinite(g) ? std::min(g, hi) : mid;
+      if (attained > lo) {
+        lo = attained;
+        xlo = pm.x;
+      } else {
+        hi = mid;
+      }
     } else {
       hi = mid;
     }

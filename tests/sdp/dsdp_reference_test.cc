@@ -383,6 +383,128 @@ TEST(DsdpReference, DaqMargin) {
   EXPECT_GE(s.both_solved, 0.7 * kInstances);
 }
 
+// ---------------------------------------------------------------------------
+// The generalized-eigenvalue problem (MaximizeMinGeneralizedEigenvalue: a
+// bisection on lambda over our margin problems), 500 instances
+// (RandomGevInstance: 200 with a constant B, 200 with an affine B, 100
+// infeasible). Checked independently of our solver:
+//  - the witness: lambda_min(A(x), B(x)) at the returned x, recomputed by
+//    Eigen's generalized eigensolver, is >= the returned lambda, and x is in
+//    the box;
+//  - constant B: DSDP solves max lambda s.t. A(x) - lambda B >= 0 on the box
+//    as one linear SDP; the two lambdas agree to 1e-6 relative;
+//  - affine B: DSDP confirms the bracket: its margin max t s.t. A(x) -
+//    lambda B(x) >= t I, B(x) >= 0, box, is > 0 at lambda - delta and < 0 at
+//    lambda_upper + delta (delta = 1e-6 max(1, |lambda|)), i.e. the optimum
+//    is within 1e-6 relative of ours;
+//  - infeasible: ours reports kInfeasible and DSDP's margin of B(x) >= 0 on
+//    the box is < 0.
+
+// max t s.t. model, B(x) >= 0, A(x) - lambda B(x) - t I >= 0, t <= 1 (t the
+// last variable), as minimise -t.
+SdpModel GevMarginAt(const GevInstance& g, double lambda) {
+  const int m = g.model.num_vars();
+  SdpModel fm(m + 1);
+  for (int k = 0; k < g.model.num_lmis(); ++k) fm.AddLmi(g.model.lmi(k));
+  for (int l = 0; l < g.model.num_inequalities(); ++l) fm.AddLinearInequality(g.model.inequality(l));
+  fm.AddLmi(g.B);
+  AffineMatrix T(g.A.rows());
+  for (int i = 0; i < g.A.rows(); ++i) T.Set(i, i, AffineExpr::Var(m));
+  fm.AddLmi(g.A - lambda * g.B - T);
+  fm.AddLinearInequality(1.0 - AffineExpr::Var(m));
+  fm.SetObjective(-AffineExpr::Var(m));
+  return fm;
+}
+
+TEST(DsdpReference, GeneralizedEigenvalue) {
+  Rng rng(777);
+  int solved = 0, infeasible = 0, infeasible_not_confident = 0, direct = 0, direct_not_confident = 0, bracket = 0, bracket_not_confident = 0;
+  double max_direct_diff = 0.0, min_witness_excess = std::numeric_limits<double>::infinity();
+  for (int t = 0; t < kInstances; ++t) {
+    const GevKind kind = t % 5 == 4 ? GevKind::kInfeasible
+                         : t % 2 == 0 ? GevKind::kConstantB
+                                      : GevKind::kAffineB;
+    const int n = 2 + t % 5, m = 1 + t % 4;
+    const GevInstance g = RandomGevInstance(rng, kind, n, m);
+    const GevResult r = MaximizeMinGeneralizedEigenvalue(g.model, g.A, g.B);
+    if (kind == GevKind::kInfeasible) {
+      EXPECT_EQ(r.status, GevStatus::kInfeasible) << "t " << t << ": " << r.message;
+      // max t s.t. B(x) - t I >= 0, |x_i| <= 1 (t the last variable).
+      SdpModel feas(m + 1);
+      for (int i = 0; i < m; ++i) feas.AddBounds(i, -1.0, 1.0);
+      AffineMatrix T(n);
+      for (int i = 0; i < n; ++i) T.Set(i, i, AffineExpr::Var(m));
+      feas.AddLmi(g.B - T);
+      feas.SetObjective(-AffineExpr::Var(m));
+      const ReferenceResult ref = SolveWithDsdp(feas, TestOptions());
+      ++infeasible;
+      if (!ref.confident) {
+        ++infeasible_not_confident;
+        continue;
+      }
+      EXPECT_EQ(ref.status, SdpStatus::kSolved) << ref.phase;
+      EXPECT_GT(ref.objective, 0.0) << "t " << t << ": DSDP's margin of B(x) >= 0 is " << -ref.objective;
+      continue;
+    }
+    ASSERT_EQ(r.status, GevStatus::kSolved) << "t " << t << ": " << r.message;
+    ++solved;
+    const double scale = std::max(1.0, std::abs(r.lambda));
+    EXPECT_LE(r.lambda_upper - r.lambda, 1e-7 * scale);
+    // The witness, recomputed.
+    ASSERT_EQ(r.x.size(), m);
+    EXPECT_LE(r.x.cwiseAbs().maxCoeff(), 1.0 + 1e-9);
+    const Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(g.A.Evaluate(r.x),
+                                                                       g.B.Evaluate(r.x));
+    const double witness = ges.eigenvalues()(0);
+    min_witness_excess = std::min(min_witness_excess, (witness - r.lambda) / scale);
+    EXPECT_GE(witness, r.lambda - 1e-9 * scale) << "t " << t;
+    if (kind == GevKind::kConstantB) {
+      // max lambda s.t. A(x) - lambda B0 >= 0, |x_i| <= 1 (lambda the last variable).
+      SdpModel lin(m + 1);
+      for (int i = 0; i < m; ++i) lin.AddBounds(i, -1.0, 1.0);
+      AffineMatrix LB(n);  // lambda B0
+      for (int i = 0; i < n; ++i) {
+        for (int j = i; j < n; ++j) LB.Set(i, j, g.B(i, j).constant() * AffineExpr::Var(m));
+      }
+      lin.AddLmi(g.A - LB);
+      lin.SetObjective(-AffineExpr::Var(m));
+      const ReferenceResult ref = SolveWithDsdp(lin, TestOptions());
+      if (!ref.confident) {
+        ++direct_not_confident;
+        continue;
+      }
+      ASSERT_EQ(ref.status, SdpStatus::kSolved) << ref.phase;
+      const double d = RelDiff(r.lambda, -ref.objective, 1.0);
+      max_direct_diff = std::max(max_direct_diff, d);
+      EXPECT_LE(d, 1e-6) << "t " << t << ": ours " << r.lambda << " DSDP " << -ref.objective;
+      ++direct;
+    } else {
+      const double delta = 1e-6 * scale;
+      const ReferenceResult below = SolveWithDsdp(GevMarginAt(g, r.lambda - delta), TestOptions());
+      const ReferenceResult above =
+          SolveWithDsdp(GevMarginAt(g, r.lambda_upper + delta), TestOptions());
+      if (!below.confident || !above.confident) {
+        ++bracket_not_confident;
+        continue;
+      }
+      ++bracket;
+      EXPECT_LT(below.objective, 0.0) << "t " << t << ": DSDP margin at lambda - delta " << -below.objective;
+      EXPECT_GT(above.objective, 0.0) << "t " << t << ": DSDP margin at lambda_upper + delta "
+                                      << -above.objective;
+    }
+  }
+  std::printf("gev n=%d solved=%d infeasible=%d (dsdp not confident %d) "
+              "constant_B_vs_dsdp=%d (max_rel_diff %.2e, dsdp not confident %d) "
+              "affine_B_bracket_confirmed_by_dsdp=%d (dsdp not confident %d) "
+              "min_witness_excess=%.2e\n",
+              kInstances, solved, infeasible, infeasible_not_confident, direct, max_direct_diff,
+              direct_not_confident, bracket, bracket_not_confident, min_witness_excess);
+  EXPECT_EQ(solved + infeasible, kInstances);
+  EXPECT_GE(direct, 0.9 * 200);
+  EXPECT_GE(bracket, 0.9 * 200);
+  EXPECT_GE(infeasible - infeasible_not_confident, 0.9 * 100);
+}
+
 }  // namespace
 }  // namespace sdp_test
 }  // namespace quarch

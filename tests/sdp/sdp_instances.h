@@ -96,6 +96,45 @@ inline SdpModel RandomLmiProblem(Rng& rng, RandomKind kind, int m, int num_block
   return model;
 }
 
+// A generalized-eigenvalue instance (the DAQ paper's (5), (7), (10); solved
+// by MaximizeMinGeneralizedEigenvalue): maximise lambda_min(A(x), B(x)) over
+// the box |x_i| <= 1 (the model), A and B affine symmetric n x n in m
+// variables, A's scale 1e-2 .. 1e2.
+//  kConstantB: B = B0 > 0, so the problem is the linear SDP
+//    max lambda s.t. A(x) - lambda B0 >= 0 (a closed reference);
+//  kAffineB: B(x) >= 0.2 b I on the box, b = lambda_min(B0) > 0 (quasi-convex,
+//    bounded);
+//  kInfeasible: B(x) <= -0.2 b I on the box, so no x has B(x) >= 0.
+enum class GevKind { kConstantB, kAffineB, kInfeasible };
+
+struct GevInstance {
+  SdpModel model;
+  AffineMatrix A, B;
+};
+
+inline GevInstance RandomGevInstance(Rng& rng, GevKind kind, int n, int m) {
+  GevInstance g{SdpModel(m), AffineMatrix(), AffineMatrix()};
+  for (int i = 0; i < m; ++i) g.model.AddBounds(i, -1.0, 1.0);
+  const double a_scale = std::pow(10.0, Uniform(rng, -2.0, 2.0));
+  std::vector<Eigen::MatrixXd> Ai(m), Bi(m);
+  for (int i = 0; i < m; ++i) Ai[i] = a_scale * RandomSymmetric(rng, n);
+  const Eigen::MatrixXd A0 = a_scale * RandomSymmetric(rng, n);
+  Eigen::MatrixXd B0 = RandomPd(rng, n, 0.2);
+  const double bmin = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(B0).eigenvalues()(0);
+  if (kind == GevKind::kInfeasible) B0 = -B0;
+  for (int i = 0; i < m; ++i) {
+    Bi[i] = Eigen::MatrixXd::Zero(n, n);
+    if (kind == GevKind::kConstantB) continue;
+    const Eigen::MatrixXd R = RandomSymmetric(rng, n);
+    const double r = R.jacobiSvd().singularValues()(0);
+    // sum_i |x_i| ||B_i|| <= 0.8 lambda_min(+-B0) on the box.
+    if (r > 0) Bi[i] = (0.8 * bmin / m / r) * R;
+  }
+  g.A = AffineMatrix::FromCoefficients(A0, Ai);
+  g.B = AffineMatrix::FromCoefficients(B0, Bi);
+  return g;
+}
+
 // The data of a QUARCH problem: per view a "camera centre" vector C_i and
 // per consecutive pair T_ij, T_ji (4-vectors), built so that a plane Pi* with
 // |Pi*_k| <= 0.8 satisfies the LMIs (11) strictly.
