@@ -14,6 +14,7 @@
 
 #include "projective/bundle_adjustment.h"
 #include "projective/projective_reconstruction.h"
+#include "tests/synthetic/projective_observations.h"
 #include "tests/synthetic/synthetic_scene.h"
 
 namespace quarch {
@@ -60,13 +61,7 @@ inline SyntheticProjectiveInstance MakeSyntheticProjectiveInstance(
     rec.views.push_back(v);
   }
   for (const auto& X : scene.points) rec.points.push_back(inst.H * X.homogeneous());
-  for (const auto& o : scene.observations) {
-    ProjectiveObservation po;
-    po.view = o.view;
-    po.point = o.point;
-    po.xy = o.xy;
-    rec.observations.push_back(po);
-  }
+  rec.observations = ProjectiveObservations(scene);
   ProjectiveBundleAdjustmentOptions ba;
   ba.loss = ProjectiveBundleAdjustmentOptions::Loss::kTrivial;
   ba.outlier_threshold_px = 0;  // keep every point: indices stay the truth's

@@ -694,14 +694,7 @@ TEST(MetricBundleAdjustment, FromSelfCalibrationResult) {
   }
   for (const auto& X : scene.points) projective.points.push_back(X.homogeneous());
   result.metric_points = scene.points;
-  for (const auto& so : scene.observations) {
-    ProjectiveObservation o;
-    o.view = so.view;
-    o.point = so.point;
-    o.xy = so.xy;
-    o.point2D_idx = 1000 + so.point;
-    projective.observations.push_back(o);
-  }
+  projective.observations = ProjectiveObservations(scene, /*first_point2D_idx=*/1000);
   MetricReconstruction r = MetricReconstructionFromSelfCalibration(projective, result);
   ASSERT_EQ(r.num_views(), scene.num_views());
   EXPECT_EQ(r.views[3].image_id, 13);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "calib/metric_bundle_adjustment.h"
+#include "tests/synthetic/projective_observations.h"
 #include "tests/synthetic/synthetic_scene.h"
 
 namespace quarch {
@@ -19,13 +20,7 @@ inline MetricReconstruction TrueMetricReconstruction(const SyntheticScene& scene
     r.views.push_back(v);
   }
   r.points = scene.points;
-  for (const auto& so : scene.observations) {
-    ProjectiveObservation o;
-    o.view = so.view;
-    o.point = so.point;
-    o.xy = so.xy;
-    r.observations.push_back(o);
-  }
+  r.observations = ProjectiveObservations(scene);
   return r;
 }
 

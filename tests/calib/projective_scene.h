@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "projective/projective_reconstruction.h"
+#include "tests/synthetic/projective_observations.h"
 #include "tests/synthetic/synthetic_scene.h"
 
 namespace quarch {
@@ -44,13 +45,7 @@ inline ProjectiveScene MakeProjectiveScene(const SyntheticSceneOptions& options,
     const int s = random_signs && coin(rng) ? -1 : 1;
     rec.points.push_back(s * scale(rng) * out.H * X.homogeneous());
   }
-  for (const auto& obs : out.scene.observations) {
-    ProjectiveObservation o;
-    o.view = obs.view;
-    o.point = obs.point;
-    o.xy = obs.xy;
-    rec.observations.push_back(o);
-  }
+  rec.observations = ProjectiveObservations(out.scene);
   out.plane_at_infinity = Hinv.transpose() * Eigen::Vector4d::UnitW();
   return out;
 }

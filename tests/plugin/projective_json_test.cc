@@ -8,6 +8,7 @@
 
 #include "calib/util/check.h"
 #include "tests/synthetic/synthetic_scene.h"
+#include "tests/synthetic/projective_observations.h"
 
 namespace quarch {
 namespace {
@@ -34,14 +35,7 @@ ProjectiveReconstruction MakeReconstruction() {
     rec.views.push_back(v);
   }
   for (const auto& X : scene.points) rec.points.push_back(H * X.homogeneous());
-  for (const auto& o : scene.observations) {
-    ProjectiveObservation ob;
-    ob.view = o.view;
-    ob.point = o.point;
-    ob.xy = o.xy;
-    ob.point2D_idx = o.point;
-    rec.observations.push_back(ob);
-  }
+  rec.observations = ProjectiveObservations(scene, /*first_point2D_idx=*/0);
   return rec;
 }
 

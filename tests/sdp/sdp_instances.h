@@ -242,8 +242,9 @@ inline Eigen::VectorXd LmStepClosedForm(const SdpModel& m, double* margin) {
   }
   const double ftf = -m.lmi(0)(3, 3).constant();
   Eigen::VectorXd xu(4);
-  xu.head<3>() = -H.ldlt().solve(g);
-  xu(3) = ftf - g.dot(H.ldlt().solve(g));
+  const Eigen::Vector3d Hg = H.ldlt().solve(g);
+  xu.head<3>() = -Hg;
+  xu(3) = ftf - g.dot(Hg);
   *margin = std::numeric_limits<double>::infinity();
   for (int k = 1; k < m.num_lmis(); ++k) {
     const Eigen::MatrixXd F = m.EvaluateLmi(k, xu);
