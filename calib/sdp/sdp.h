@@ -200,7 +200,9 @@ struct SdpOptions {
   // iterate (the best one seen) whose relative residuals and relative gap
   // are below this (scaled problem), the status is kSolvedInaccurate instead.
   double reduced_tolerance = 1e-6;
-  // Fraction of the step to the boundary of the cone.
+  // Fraction of the step to the boundary of the cone taken when the step is
+  // not blocked (max step >= 1); a blocked step goes down to 0.9 of the way
+  // (0.9 + (step_fraction - 0.9) min(1, max step), after SDPT3).
   double step_fraction = 0.99;
   // Equilibrate blocks and variables (Ruiz scaling) before solving.
   bool scale = true;
