@@ -7,7 +7,6 @@
 #include <limits>
 #include <memory>
 #include <sstream>
-#include <thread>
 
 #include "calib/self_calibration.h"
 #include "calib/util/bundle_adjustment_solver_options.h"

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <iostream>
-#include <thread>
 
 #include "calib/util/bundle_adjustment_solver_options.h"
 #include "calib/util/check.h"

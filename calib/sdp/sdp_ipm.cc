@@ -840,16 +840,17 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     // amax), after SDPT3's step-length parameter 0.9 + 0.09 min(alpha_p,
     // alpha_d) (Toh, Todd & Tutuncu, 1999): a blocked step stops further from
     // the boundary and keeps the iterate central. (alpha = 1 exactly when
-    // amax >= 1 / step_fraction, so amax is needed only below that.) On 100 seeded instances per class and size (200 DAQ
-    // margins) against a fixed 0.99: iterations QUARCH (19) 11.42 -> 11.10
-    // (4 views), +-0.5 % at 8-64; LM step (22) 16.71 -> 15.00 (4 views), -2 ..
-    // -5 % at 8-64, fully solved (not kSolvedInaccurate) 80 -> 84 (4 views),
-    // 95 -> 99 (32), 96 -> 100 (64); DAQ 14.43 -> 13.94. (A fixed 0.98 or
-    // 0.985 gained about half as much; 0.995 and 0.999 took more iterations.)
+    // amax >= 1 / step_fraction, so amax is needed only below that.) On 100
+    // seeded instances per class and size (200 DAQ margins) against a fixed
+    // 0.99: iterations QUARCH (19) 11.42 -> 11.10 (4 views), +-0.5 % at 8-64;
+    // LM step (22) 16.71 -> 15.00 (4 views), -2 .. -5 % at 8-64, fully solved
+    // (not kSolvedInaccurate) 80 -> 84 (4 views), 95 -> 99 (32), 96 -> 100
+    // (64); DAQ 14.43 -> 13.94. (A fixed 0.98 or 0.985 gained about half as
+    // much; 0.995 and 0.999 took more iterations.)
     const double gamma_min = std::min(0.9, o_.step_fraction);
     const double amax = StepLength(1.0 / o_.step_fraction);
-    const double frac = gamma_min + (o_.step_fraction - gamma_min) * std::min(1.0, amax);
-    double alpha = std::min(1.0, frac * amax);
+    const double gamma = gamma_min + (o_.step_fraction - gamma_min) * std::min(1.0, amax);
+    double alpha = std::min(1.0, gamma * amax);
     if (!(alpha > 1e-12)) {
       return finish(SdpStatus::kNumericalError, "step length too small", it);
     }

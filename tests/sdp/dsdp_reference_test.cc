@@ -400,6 +400,13 @@ TEST(DsdpReference, DaqMargin) {
 //  - infeasible: ours reports kInfeasible and DSDP's margin of B(x) >= 0 on
 //    the box is < 0.
 
+// t I (n x n), t = x_v.
+AffineMatrix VarTimesIdentity(int n, int v) {
+  AffineMatrix T(n);
+  for (int i = 0; i < n; ++i) T.Set(i, i, AffineExpr::Var(v));
+  return T;
+}
+
 // max t s.t. model, B(x) >= 0, A(x) - lambda B(x) - t I >= 0, t <= 1 (t the
 // last variable), as minimise -t.
 SdpModel GevMarginAt(const GevInstance& g, double lambda) {
@@ -408,9 +415,7 @@ SdpModel GevMarginAt(const GevInstance& g, double lambda) {
   for (int k = 0; k < g.model.num_lmis(); ++k) fm.AddLmi(g.model.lmi(k));
   for (int l = 0; l < g.model.num_inequalities(); ++l) fm.AddLinearInequality(g.model.inequality(l));
   fm.AddLmi(g.B);
-  AffineMatrix T(g.A.rows());
-  for (int i = 0; i < g.A.rows(); ++i) T.Set(i, i, AffineExpr::Var(m));
-  fm.AddLmi(g.A - lambda * g.B - T);
+  fm.AddLmi(g.A - lambda * g.B - VarTimesIdentity(g.A.rows(), m));
   fm.AddLinearInequality(1.0 - AffineExpr::Var(m));
   fm.SetObjective(-AffineExpr::Var(m));
   return fm;
@@ -432,9 +437,7 @@ TEST(DsdpReference, GeneralizedEigenvalue) {
       // max t s.t. B(x) - t I >= 0, |x_i| <= 1 (t the last variable).
       SdpModel feas(m + 1);
       for (int i = 0; i < m; ++i) feas.AddBounds(i, -1.0, 1.0);
-      AffineMatrix T(n);
-      for (int i = 0; i < n; ++i) T.Set(i, i, AffineExpr::Var(m));
-      feas.AddLmi(g.B - T);
+      feas.AddLmi(g.B - VarTimesIdentity(n, m));
       feas.SetObjective(-AffineExpr::Var(m));
       const ReferenceResult ref = SolveWithDsdp(feas, TestOptions());
       ++infeasible;
