@@ -176,6 +176,10 @@ int Run(int argc, char** argv) {
                   << ", \"err3d_vs_fit\": " << (s.ok ? s.err3d_vs_fit : -1)
                   << ", \"final_cost\": " << Num(r.final_cost)
                   << ", \"reference_cost\": " << Num(ref.success() ? ref.final_cost : NAN)
+                  << ", \"min_lmi_eigenvalue\": " << Num(r.min_lmi_eigenvalue_final)
+                  << ", \"reference_min_lmi_eigenvalue\": "
+                  << Num(ref.success() ? ref.min_lmi_eigenvalue_final : NAN)
+                  << ", \"status\": \"" << SelfCalibrationStatusToString(r.status) << "\""
                   << ", \"time_s\": " << s.seconds << "}";
         }
       }
