@@ -51,12 +51,7 @@ ProjectiveReconstruction ProjectiveScene(int num_views, uint64_t seed, double no
   return rec;
 }
 
-class CalibrateProjectiveTest : public ::testing::Test {
- protected:
-  void SetUp() override { dir_ = test::MakeTestDir("quarch"); }
-  void TearDown() override { test::RemoveTestDir(dir_); }
-  fs::path dir_;
-};
+class CalibrateProjectiveTest : public test::TestDirFixture {};
 
 TEST_F(CalibrateProjectiveTest, RecoversTheCameraThroughTheExecutable) {
   const ProjectiveReconstruction rec = ProjectiveScene(8, 3);

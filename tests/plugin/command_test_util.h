@@ -80,5 +80,13 @@ inline void RemoveTestDir(const std::filesystem::path& dir) {
   if (!std::getenv("QUARCH_KEEP_TEST_FILES")) std::filesystem::remove_all(dir);
 }
 
+// A test fixture with a fresh folder dir_ per test (MakeTestDir / RemoveTestDir).
+class TestDirFixture : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = MakeTestDir("quarch"); }
+  void TearDown() override { RemoveTestDir(dir_); }
+  std::filesystem::path dir_;
+};
+
 }  // namespace test
 }  // namespace quarch

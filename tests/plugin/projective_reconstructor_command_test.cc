@@ -28,11 +28,8 @@ using test::ErrorLine;
 using test::FileBytes;
 using test::RunQuarch;
 
-class ProjectiveReconstructorCommandTest : public ::testing::Test {
+class ProjectiveReconstructorCommandTest : public test::TestDirFixture {
  protected:
-  void SetUp() override { dir_ = test::MakeTestDir("quarch"); }
-  void TearDown() override { test::RemoveTestDir(dir_); }
-
   SyntheticScene MakeScene(int num_views, double noise, uint64_t seed) {
     SyntheticSceneOptions options;
     options.num_views = num_views;
@@ -41,7 +38,6 @@ class ProjectiveReconstructorCommandTest : public ::testing::Test {
     options.seed = seed;
     return GenerateSyntheticScene(options);
   }
-  fs::path dir_;
 };
 
 TEST_F(ProjectiveReconstructorCommandTest, DatabaseToProjectiveToCalibrated) {

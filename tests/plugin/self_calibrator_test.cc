@@ -27,11 +27,8 @@ using test::ErrorLine;
 using test::FileBytes;
 using test::RunQuarch;
 
-class SelfCalibratorTest : public ::testing::Test {
+class SelfCalibratorTest : public test::TestDirFixture {
  protected:
-  void SetUp() override { dir_ = test::MakeTestDir("quarch"); }
-  void TearDown() override { test::RemoveTestDir(dir_); }
-
   static SyntheticScene Scene(int num_views, double noise, uint64_t seed) {
     SyntheticSceneOptions options;
     options.num_views = num_views;
@@ -54,7 +51,6 @@ class SelfCalibratorTest : public ::testing::Test {
     WriteSyntheticDatabase(scene, db.string(), options);
     return db;
   }
-  fs::path dir_;
 };
 
 TEST_F(SelfCalibratorTest, CalibratesAndWritesModelReportAndDatabase) {
