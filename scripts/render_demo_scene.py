@@ -16,7 +16,10 @@ Writes, in the layout of ../shared/data (see its README):
                                   columns = camera axes in world), C, width height
 
 Usage: render_demo_scene.py --output_path OUT [--num_views 12] [--width 640]
-       [--height 480] [--seed 0]
+       [--height 480] [--seed 0] [--focal 1150] [--aspect 1] [--skew 0]
+       [--pp_offset 44 -36] [--azimuth_sweep 100]
+(--focal .. --pp_offset: another camera than the demo's, e.g. to check that
+nothing is tuned to it; --azimuth_sweep: the path's azimuth range in degrees.)
 """
 
 import argparse
@@ -127,13 +130,14 @@ def look_at(center, target, roll_deg):
     return np.stack([xr, yr, z])
 
 
-def camera_path(n):
-    """Centres and rotations: azimuth sweeps 100 degrees, elevation and roll
-    oscillate, the look-at target wanders, so rotation axes vary."""
+def camera_path(n, sweep=100.0):
+    """Centres and rotations: azimuth sweeps `sweep` degrees (default 100),
+    elevation and roll oscillate, the look-at target wanders, so rotation axes
+    vary."""
     poses = []
     for i in range(n):
         s = i / max(n - 1, 1)
-        az = np.deg2rad(-120 + 100 * s)
+        az = np.deg2rad(-70 - sweep / 2 + sweep * s)
         el = np.deg2rad(28 + 14 * np.sin(2.3 * np.pi * s))
         dist = 10.5 + 1.2 * np.cos(1.7 * np.pi * s)
         center = dist * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
@@ -208,18 +212,25 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--supersampling", type=int, default=2)
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--focal", type=float, default=FOCAL, help="fx in pixels")
+    parser.add_argument("--aspect", type=float, default=ASPECT, help="fy / fx")
+    parser.add_argument("--skew", type=float, default=SKEW, help="K[0, 1] in pixels")
+    parser.add_argument("--pp_offset", type=float, nargs=2, default=PP_OFFSET,
+                        metavar=("DX", "DY"), help="principal point minus the image centre")
+    parser.add_argument("--azimuth_sweep", type=float, default=100.0,
+                        help="degrees of azimuth the camera path covers")
     args = parser.parse_args()
 
     rng = np.random.default_rng(args.seed)
     faces = build_scene(rng)
-    cx = args.width / 2 + PP_OFFSET[0]
-    cy = args.height / 2 + PP_OFFSET[1]
-    K = np.array([[FOCAL, SKEW, cx], [0, FOCAL * ASPECT, cy], [0, 0, 1]])
+    cx = args.width / 2 + args.pp_offset[0]
+    cy = args.height / 2 + args.pp_offset[1]
+    K = np.array([[args.focal, args.skew, cx], [0, args.focal * args.aspect, cy], [0, 0, 1]])
 
     os.makedirs(os.path.join(args.output_path, "images"), exist_ok=True)
     os.makedirs(os.path.join(args.output_path, "gt_cameras"), exist_ok=True)
     np.savetxt(os.path.join(args.output_path, "K.txt"), K, fmt="%.10g")
-    poses = camera_path(args.num_views)
+    poses = camera_path(args.num_views, args.azimuth_sweep)
     global _JOB
     _JOB = (faces, K, poses, args)
     jobs = max(1, min(args.jobs, args.num_views))
