@@ -120,6 +120,9 @@ def main():
     p.add_argument("--work_dir", required=True)
     p.add_argument("--output", help="prefix of OUTPUT.md and OUTPUT.json (default WORK/result)")
     p.add_argument("--methods", default=",".join(METHODS))
+    p.add_argument("--camera_model", default="PINHOLE",
+                   help="COLMAP camera model of the database (feature_extractor's "
+                        "--ImageReader.camera_model), e.g. SIMPLE_RADIAL for distorted images")
     p.add_argument("--no_mapper", action="store_true", help="skip colmap mapper")
     p.add_argument("--build_dir", default=os.environ.get("QUARCH_BUILD_DIR", os.path.join(ROOT, "build")))
     p.add_argument("--max_image_size", type=int, default=0,
@@ -140,7 +143,7 @@ def main():
         if os.path.exists(tmp):
             os.remove(tmp)
         cmd = [colmap, "feature_extractor", "--database_path", tmp, "--image_path", args.image_path,
-               "--ImageReader.single_camera", "1", "--ImageReader.camera_model", "PINHOLE",
+               "--ImageReader.single_camera", "1", "--ImageReader.camera_model", args.camera_model,
                "--SiftExtraction.use_gpu", "0", "--SiftExtraction.num_threads", threads]
         if args.max_image_size:
             cmd += ["--SiftExtraction.max_image_size", str(args.max_image_size)]

@@ -17,9 +17,10 @@ Writes, in the layout of ../shared/data (see its README):
 
 Usage: render_demo_scene.py --output_path OUT [--num_views 12] [--width 640]
        [--height 480] [--seed 0] [--focal 1150] [--aspect 1] [--skew 0]
-       [--pp_offset 44 -36] [--azimuth_sweep 100]
-(--focal .. --pp_offset: another camera than the demo's, e.g. to check that
-nothing is tuned to it; --azimuth_sweep: the path's azimuth range in degrees.)
+       [--pp_offset 44 -36] [--azimuth_sweep 100] [--k1 0]
+(--focal .. --pp_offset, --k1: another camera than the demo's, e.g. to check
+that nothing is tuned to it; --azimuth_sweep: the path's azimuth range in
+degrees. The gt_cameras files' distortion line holds k1.)
 """
 
 import argparse
@@ -147,8 +148,21 @@ def camera_path(n, sweep=100.0):
     return poses
 
 
-def render(faces, K, R, C, width, height, ss=3):
-    """Ray-cast the faces with ss x ss supersampling; returns uint8 RGB."""
+def undistort_normalized(xd, yd, k1):
+    """The undistorted normalised coordinates (x, y) with (x, y)(1 + k1 r^2) =
+    (xd, yd), r^2 = x^2 + y^2 (COLMAP's SIMPLE_RADIAL), by fixed-point
+    iteration (converges for the moderate k1 this script renders)."""
+    x, y = xd.copy(), yd.copy()
+    for _ in range(50):
+        f = 1.0 + k1 * (x * x + y * y)
+        x, y = xd / f, yd / f
+    return x, y
+
+
+def render(faces, K, R, C, width, height, ss=3, k1=0.0):
+    """Ray-cast the faces with ss x ss supersampling; returns uint8 RGB. With
+    k1 != 0 the image has SIMPLE_RADIAL distortion: pixel = K (x, y, 1)(1 + k1
+    r^2) in the normalised coordinates (x, y) of the ray."""
     Kinv = np.linalg.inv(K)
     offsets = (np.arange(ss) + 0.5) / ss - 0.5
     acc = np.zeros((height, width, 3), np.float64)
@@ -159,7 +173,12 @@ def render(faces, K, R, C, width, height, ss=3):
             # convention shifted by 0.5; we render u, v = j + 0.5 + dx so that
             # the image's pixel centres are at half-integers like COLMAP's.
             pix = np.stack([js + 0.5 + dx, is_ + 0.5 + dy, np.ones_like(js)], -1)
-            d = pix @ (R.T @ Kinv).T  # world ray directions
+            if k1 != 0.0:
+                n = pix @ Kinv.T
+                x, y = undistort_normalized(n[..., 0] / n[..., 2], n[..., 1] / n[..., 2], k1)
+                d = np.stack([x, y, np.ones_like(x)], -1) @ R  # R.T @ (x, y, 1)
+            else:
+                d = pix @ (R.T @ Kinv).T  # world ray directions
             best_t = np.full((height, width), np.inf)
             color = np.empty((height, width, 3))
             sky = np.clip(0.75 + 0.2 * d[..., 2:3] / np.linalg.norm(d, axis=-1, keepdims=True), 0, 1)
@@ -198,7 +217,7 @@ def _render_view(i):
     faces, K, poses, args = _JOB
     C, R = poses[i]
     name = f"{i:04d}.jpg"
-    img = render(faces, K, R, C, args.width, args.height, args.supersampling)
+    img = render(faces, K, R, C, args.width, args.height, args.supersampling, args.k1)
     Image.fromarray(img).save(os.path.join(args.output_path, "images", name), quality=95)
     return name
 
@@ -219,6 +238,8 @@ def main():
                         metavar=("DX", "DY"), help="principal point minus the image centre")
     parser.add_argument("--azimuth_sweep", type=float, default=100.0,
                         help="degrees of azimuth the camera path covers")
+    parser.add_argument("--k1", type=float, default=0.0,
+                        help="SIMPLE_RADIAL distortion (COLMAP's convention; 0: none)")
     args = parser.parse_args()
 
     rng = np.random.default_rng(args.seed)
@@ -246,7 +267,7 @@ def main():
         with open(os.path.join(args.output_path, "gt_cameras", name + ".camera"), "w") as f:
             for row in K:
                 f.write(" ".join(f"{v:.10g}" for v in row) + "\n")
-            f.write("0 0 0\n")
+            f.write(f"{args.k1:.10g} 0 0\n")
             for row in R.T:  # columns of R^T = camera axes in world
                 f.write(" ".join(f"{v:.12g}" for v in row) + "\n")
             f.write(" ".join(f"{v:.12g}" for v in C) + "\n")
