@@ -77,11 +77,18 @@ void CheckTwoViewDegeneracy(const DatabaseContents& db, int64_t camera_id,
 
 }  // namespace
 
+std::string ResolveOutputCameraModel(const std::string& requested, int database_model_id) {
+  if (requested != "auto") return requested;
+  const CameraModelInfo* info = FindCameraModel(database_model_id);
+  const bool distortion = info != nullptr && !info->extra_params_idxs.empty();
+  return distortion ? "OPENCV" : "PINHOLE";
+}
+
 bool SelfCalibratorOptions::Check() const {
   MetricCameraModel m;
   return !database_path.empty() && !output_path.empty() &&
          (output_type == "BIN" || output_type == "TXT") &&
-         MetricCameraModelFromName(camera_model, &m) &&
+         (camera_model == "auto" || MetricCameraModelFromName(camera_model, &m)) &&
          (orientation_prior == "view_graph" || orientation_prior == "consecutive") &&
          max_degenerate_pair_fraction >= 0 && min_rotation_deg >= 0 && retry_calibration_views >= 0 &&
          retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 && projective.Check();
@@ -143,6 +150,12 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   report["camera_id"] = db_report.camera_id;
   report["image_size"] = {{"width", input.width}, {"height", input.height}};
   report["num_database_images"] = db.images.size();
+  const std::string camera_model = ResolveOutputCameraModel(options.camera_model, db_camera.model_id);
+  if (options.camera_model == "auto") {
+    log << "output camera model: " << camera_model << " (auto: the database camera "
+        << CameraModelIdToName(db_camera.model_id)
+        << (camera_model == "PINHOLE" ? " has no distortion" : " models distortion") << ")\n";
+  }
   CheckTwoViewDegeneracy(db, db_report.camera_id, options.max_degenerate_pair_fraction, &report);
   timings["read_database"] = timer.ElapsedSeconds();
 
@@ -372,7 +385,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   PrintHeading(log, "Metric bundle adjustment");
   timer.Restart();
   MetricBundleAdjustmentOptions ba = options.metric_ba;
-  THROW_CHECK(MetricCameraModelFromName(options.camera_model, &ba.camera_model));
+  THROW_CHECK(MetricCameraModelFromName(camera_model, &ba.camera_model));
   MetricReconstruction metric = MetricReconstructionFromSelfCalibration(projective, calibration);
   Eigen::Matrix3d K_ba_start = calibration.K;
   {
@@ -456,7 +469,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   std::vector<double> params;
   MetricCameraToColmap(result.camera, &model_id, &params);
   report["metric_bundle_adjustment"] = {
-      {"camera_model", options.camera_model},
+      {"camera_model", camera_model},
       {"params", params},
       {"dropped_skew", ba_summary.dropped_skew},
       {"input_rms_px", ba_summary.input_rms_px},
@@ -499,11 +512,11 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     write.backup = options.backup;
     const DatabaseWriteCameraResult written = WriteCameraToDatabase(
         options.database_path, db_report.camera_id, model_id, params, true, write);
-    log << "Wrote camera " << db_report.camera_id << " (" << options.camera_model
+    log << "Wrote camera " << db_report.camera_id << " (" << camera_model
         << ") into the database" << (written.backup_path.empty() ? "" : ", backup ")
         << written.backup_path << "\n";
     report["database_write"] = {{"camera_id", db_report.camera_id},
-                                {"model", options.camera_model},
+                                {"model", camera_model},
                                 {"params", params},
                                 {"prior_focal_length", true},
                                 {"backup_path", written.backup_path}};
@@ -565,7 +578,8 @@ int RunSelfCalibrator(int argc, char** argv) {
                            "quarch_multistart, quarch_star_m, quarch_m or quarc_m (empty: the default, "
                            "quarch_multistart)");
   manager.AddDefaultOption("SelfCalibration.camera_model", &options.camera_model,
-                           "PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+                           "auto (PINHOLE if the database camera has no distortion, else "
+                           "OPENCV), PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
   manager.AddDefaultOption("SelfCalibration.orientation_prior", &options.orientation_prior,
                            "pairs under 120 degrees: view_graph (maximum spanning tree on "
                            "inlier counts) or consecutive (image order)");

@@ -43,8 +43,13 @@ struct SelfCalibratorOptions {
   // Self-calibration method name (SelfCalibrationMethodFromString); empty:
   // the library's default.
   std::string method;
-  // COLMAP camera model of the output: PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV.
-  std::string camera_model = "PINHOLE";
+  // COLMAP camera model of the output: auto, PINHOLE, SIMPLE_RADIAL, RADIAL,
+  // OPENCV. auto (default): PINHOLE when the database's camera model has no
+  // distortion parameters (SIMPLE_PINHOLE, PINHOLE), else OPENCV, the one of
+  // these four that keeps both focal lengths and models distortion (e.g.
+  // COLMAP's default SIMPLE_RADIAL: images from a real lens). See
+  // ResolveOutputCameraModel.
+  std::string camera_model = "auto";
   // Orientation prior: "view_graph" (maximum spanning tree on inlier
   // counts, default) or "consecutive" (consecutive registered views in the
   // database's image order, the paper's prior).
@@ -79,6 +84,11 @@ struct SelfCalibratorOptions {
 
   bool Check() const;
 };
+
+// The output camera model for `requested` (SelfCalibratorOptions::camera_model)
+// and the database camera's COLMAP model id: `requested` itself unless it is
+// "auto" (then PINHOLE or OPENCV, see camera_model).
+std::string ResolveOutputCameraModel(const std::string& requested, int database_model_id);
 
 struct SelfCalibratorResult {
   nlohmann::json report;  // what report.json holds

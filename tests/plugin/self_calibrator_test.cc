@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -95,6 +97,63 @@ TEST_F(SelfCalibratorTest, CalibratesAndWritesModelReportAndDatabase) {
   EXPECT_EQ(after.cameras[0].params, camera.params);
   const std::string backup = report["database_write"]["backup_path"].get<std::string>();
   EXPECT_EQ(FileBytes(backup), original);
+}
+
+// The output camera model: auto (the default) follows the database camera's
+// model family, PINHOLE for a camera without distortion (above) and OPENCV
+// (both focal lengths, distortion) for one with distortion such as COLMAP's
+// default SIMPLE_RADIAL; an explicit model is kept.
+TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
+  const SyntheticScene scene = Scene(8, 0.5, 31);
+  SyntheticDatabaseOptions db_options;
+  db_options.camera_model = "SIMPLE_RADIAL";
+  const fs::path db = Database(scene, "database.db", db_options);
+  EXPECT_EQ(ResolveOutputCameraModel("auto", CameraModelNameToId("SIMPLE_RADIAL")), "OPENCV");
+  EXPECT_EQ(ResolveOutputCameraModel("auto", CameraModelNameToId("SIMPLE_PINHOLE")), "PINHOLE");
+  EXPECT_EQ(ResolveOutputCameraModel("RADIAL", CameraModelNameToId("PINHOLE")), "RADIAL");
+
+  const fs::path out = dir_ / "auto";
+  const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
+                                    " --output_path " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("output camera model: OPENCV (auto"), std::string::npos) << r.output;
+  const SparseModel model = ReadSparseModel(out.string());
+  ASSERT_EQ(model.cameras.size(), 1u);
+  const ModelCamera& camera = model.cameras.begin()->second;
+  ASSERT_EQ(CameraModelIdToName(camera.model_id), "OPENCV");
+  ASSERT_EQ(camera.params.size(), 8u);  // fx, fy, cx, cy, k1, k2, p1, p2
+  const Eigen::Matrix3d& K = scene.K;
+  EXPECT_NEAR(camera.params[0], K(0, 0), 0.01 * K(0, 0));
+  EXPECT_NEAR(camera.params[1], K(1, 1), 0.01 * K(1, 1));
+  EXPECT_NEAR(camera.params[2], K(0, 2), 0.01 * scene.width);
+  EXPECT_NEAR(camera.params[3], K(1, 2), 0.01 * scene.width);
+  // No distortion in the data: the fitted one moves no image corner by more
+  // than a pixel (its coefficients alone are weakly determined, k2 by k1).
+  double max_shift = 0.0;
+  for (const double x : {0.0, double(scene.width)}) {
+    for (const double y : {0.0, double(scene.height)}) {
+      const double u = (x - camera.params[2]) / camera.params[0];
+      const double v = (y - camera.params[3]) / camera.params[1];
+      const double r2 = u * u + v * v;
+      const double radial = camera.params[4] * r2 + camera.params[5] * r2 * r2;
+      const double du = u * radial + 2 * camera.params[6] * u * v + camera.params[7] * (r2 + 2 * u * u);
+      const double dv = v * radial + 2 * camera.params[7] * u * v + camera.params[6] * (r2 + 2 * v * v);
+      max_shift = std::max(max_shift, std::hypot(camera.params[0] * du, camera.params[1] * dv));
+    }
+  }
+  EXPECT_LT(max_shift, 1.0);
+  const nlohmann::json report = ReadJsonFile((out / "report.json").string());
+  EXPECT_EQ(report["metric_bundle_adjustment"]["camera_model"], "OPENCV");
+  EXPECT_EQ(report["options"]["camera_model"], "auto");
+
+  const fs::path out2 = dir_ / "pinhole";
+  const CommandResult r2 =
+      RunQuarch("self_calibrator --database_path " + db.string() + " --output_path " +
+                out2.string() + " --SelfCalibration.camera_model PINHOLE");
+  ASSERT_EQ(r2.exit_code, 0) << r2.output;
+  EXPECT_EQ(r2.output.find("output camera model:"), std::string::npos);
+  EXPECT_EQ(CameraModelIdToName(ReadSparseModel(out2.string()).cameras.begin()->second.model_id),
+            "PINHOLE");
 }
 
 // The retry on windows of the registration order runs when too few upgraded
