@@ -277,40 +277,29 @@ void Compare(const SdpModel& model, Stats* s, const std::function<double(double)
 
 double Identity(double v) { return v; }
 
-TEST(DsdpReference, RandomFeasible) {
-  Rng rng(111);
+// Random LMI problems of one kind (3..12 variables, 3..14 blocks of up to 6 rows,
+// cycling), solved by both; the statuses agree wherever DSDP is confident.
+Stats CompareRandom(RandomKind kind, uint64_t seed, const char* name) {
+  Rng rng(seed);
   Stats s;
   for (int t = 0; t < kInstances; ++t) {
-    Compare(RandomLmiProblem(rng, RandomKind::kFeasible, 3 + t % 10, 3 + t % 12, 6), &s, Identity,
-            1e-3, 1e-6);
+    Compare(RandomLmiProblem(rng, kind, 3 + t % 10, 3 + t % 12, 6), &s, Identity, 1e-3, 1e-6);
   }
-  Print("feasible", s);
+  Print(name, s);
   EXPECT_EQ(s.status_mismatch, 0);
-  EXPECT_GE(s.both_solved, 0.9 * kInstances);
+  return s;
+}
+
+TEST(DsdpReference, RandomFeasible) {
+  EXPECT_GE(CompareRandom(RandomKind::kFeasible, 111, "feasible").both_solved, 0.9 * kInstances);
 }
 
 TEST(DsdpReference, RandomInfeasible) {
-  Rng rng(222);
-  Stats s;
-  for (int t = 0; t < kInstances; ++t) {
-    Compare(RandomLmiProblem(rng, RandomKind::kInfeasible, 3 + t % 10, 3 + t % 12, 6), &s, Identity,
-            1e-3, 1e-6);
-  }
-  Print("infeasible", s);
-  EXPECT_EQ(s.status_mismatch, 0);
-  EXPECT_GE(s.confident, 0.5 * kInstances);
+  EXPECT_GE(CompareRandom(RandomKind::kInfeasible, 222, "infeasible").confident, 0.5 * kInstances);
 }
 
 TEST(DsdpReference, RandomUnbounded) {
-  Rng rng(333);
-  Stats s;
-  for (int t = 0; t < kInstances; ++t) {
-    Compare(RandomLmiProblem(rng, RandomKind::kUnbounded, 3 + t % 10, 3 + t % 12, 6), &s, Identity,
-            1e-3, 1e-6);
-  }
-  Print("unbounded", s);
-  EXPECT_EQ(s.status_mismatch, 0);
-  EXPECT_GE(s.confident, 0.5 * kInstances);
+  EXPECT_GE(CompareRandom(RandomKind::kUnbounded, 333, "unbounded").confident, 0.5 * kInstances);
 }
 
 TEST(DsdpReference, Quarch19) {
