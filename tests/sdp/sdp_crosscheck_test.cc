@@ -111,27 +111,25 @@ void Compare(const SdpModel& model, Stats* s, F to_objective, double scale = 1e-
 
 double Identity(double v) { return v; }
 
-TEST(SdpCrossCheck, RandomFeasible) {
-  Rng rng(101);
+// Random LMI problems of one kind (3..12 variables, 3..14 blocks of up to 6
+// rows, cycling), solved by both; the statuses agree.
+Stats CompareRandom(RandomKind kind, uint64_t seed, const char* name) {
+  Rng rng(seed);
   Stats s;
   for (int t = 0; t < kInstances; ++t) {
-    const int m = 3 + t % 10;
-    Compare(RandomLmiProblem(rng, RandomKind::kFeasible, m, 3 + t % 12, 6), &s, Identity);
+    Compare(RandomLmiProblem(rng, kind, 3 + t % 10, 3 + t % 12, 6), &s, Identity);
   }
-  Print("feasible", s);
+  Print(name, s);
   EXPECT_EQ(s.status_mismatch, 0);
-  EXPECT_EQ(s.solved, kInstances);
+  return s;
+}
+
+TEST(SdpCrossCheck, RandomFeasible) {
+  EXPECT_EQ(CompareRandom(RandomKind::kFeasible, 101, "feasible").solved, kInstances);
 }
 
 TEST(SdpCrossCheck, RandomInfeasible) {
-  Rng rng(202);
-  Stats s;
-  for (int t = 0; t < kInstances; ++t) {
-    const int m = 3 + t % 10;
-    Compare(RandomLmiProblem(rng, RandomKind::kInfeasible, m, 3 + t % 12, 6), &s, Identity);
-  }
-  Print("infeasible", s);
-  EXPECT_EQ(s.status_mismatch, 0);
+  const Stats s = CompareRandom(RandomKind::kInfeasible, 202, "infeasible");
   // Never "solved"; a certificate on >= 99% (the others: a verified ray, as
   // c is random the dual can be infeasible too, or a numerical failure).
   EXPECT_EQ(s.solved + s.inaccurate, 0);
@@ -139,15 +137,7 @@ TEST(SdpCrossCheck, RandomInfeasible) {
 }
 
 TEST(SdpCrossCheck, RandomUnbounded) {
-  Rng rng(303);
-  Stats s;
-  for (int t = 0; t < kInstances; ++t) {
-    const int m = 3 + t % 10;
-    Compare(RandomLmiProblem(rng, RandomKind::kUnbounded, m, 3 + t % 12, 6), &s, Identity);
-  }
-  Print("unbounded", s);
-  EXPECT_EQ(s.status_mismatch, 0);
-  EXPECT_EQ(s.unbounded, kInstances);
+  EXPECT_EQ(CompareRandom(RandomKind::kUnbounded, 303, "unbounded").unbounded, kInstances);
 }
 
 TEST(SdpCrossCheck, Quarch19) {
