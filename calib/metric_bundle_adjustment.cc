@@ -488,8 +488,15 @@ PassResult RunPass(const MetricBundleAdjustmentOptions& options, bool robust,
   }
   if (!options.refine_distortion) {
     for (int i : MetricCameraModelExtraIdxs(camera->model)) constant.push_back(i);
+  } else {
+    const std::vector<int> extra = MetricCameraModelExtraIdxs(camera->model);
+    for (int k : options.fixed_distortion_params) {
+      THROW_CHECK(k >= 0 && k < static_cast<int>(extra.size()));
+      constant.push_back(extra[k]);
+    }
   }
   std::sort(constant.begin(), constant.end());
+  constant.erase(std::unique(constant.begin(), constant.end()), constant.end());
   const int num_params = static_cast<int>(camera->params.size());
   if (static_cast<int>(constant.size()) == num_params) {
     problem.SetParameterBlockConstant(params);

@@ -270,6 +270,11 @@ struct MetricBundleAdjustmentOptions {
   bool refine_focal = true;
   bool refine_principal_point = true;
   bool refine_distortion = true;  // ignored for PINHOLE
+  // With refine_distortion: distortion parameters (indices into the model's
+  // extra parameters, e.g. 1, 2, 3 = k2, p1, p2 of OPENCV) held at their
+  // initial value (e.g. 0), so that a two-focal OPENCV camera can carry only
+  // the database model's radial terms.
+  std::vector<int> fixed_distortion_params;
   enum class Loss { kTrivial, kHuber, kCauchy };
   // Loss of the first (robust) pass and its scale (px): residual norms below
   // it count quadratically.

@@ -77,11 +77,16 @@ void CheckTwoViewDegeneracy(const DatabaseContents& db, int64_t camera_id,
 
 }  // namespace
 
-std::string ResolveOutputCameraModel(const std::string& requested, int database_model_id) {
-  if (requested != "auto") return requested;
+OutputCameraModel ResolveOutputCameraModel(const std::string& requested, int database_model_id) {
+  if (requested != "auto") return {requested, {}};
   const CameraModelInfo* info = FindCameraModel(database_model_id);
-  const bool distortion = info != nullptr && !info->extra_params_idxs.empty();
-  return distortion ? "OPENCV" : "PINHOLE";
+  if (info == nullptr || info->extra_params_idxs.empty()) return {"PINHOLE", {}};
+  // OPENCV's extra parameters: k1, k2, p1, p2. (All free for OPENCV and the
+  // others: tangential terms correlate with the principal point, so they are
+  // freed only where the database model has them or more.)
+  if (info->name == "SIMPLE_RADIAL") return {"OPENCV", {1, 2, 3}};
+  if (info->name == "RADIAL") return {"OPENCV", {2, 3}};
+  return {"OPENCV", {}};
 }
 
 bool SelfCalibratorOptions::Check() const {
@@ -150,11 +155,19 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   report["camera_id"] = db_report.camera_id;
   report["image_size"] = {{"width", input.width}, {"height", input.height}};
   report["num_database_images"] = db.images.size();
-  const std::string camera_model = ResolveOutputCameraModel(options.camera_model, db_camera.model_id);
+  const OutputCameraModel output_camera =
+      ResolveOutputCameraModel(options.camera_model, db_camera.model_id);
+  const std::string& camera_model = output_camera.name;
   if (options.camera_model == "auto") {
+    static const char* kOpenCvExtra[] = {"k1", "k2", "p1", "p2"};
+    std::string held;
+    for (int k : output_camera.fixed_distortion_params) {
+      held += StrCat(held.empty() ? "" : ", ", kOpenCvExtra[k]);
+    }
     log << "output camera model: " << camera_model << " (auto: the database camera "
         << CameraModelIdToName(db_camera.model_id)
-        << (camera_model == "PINHOLE" ? " has no distortion" : " models distortion") << ")\n";
+        << (camera_model == "PINHOLE" ? " has no distortion" : " models distortion")
+        << (held.empty() ? "" : StrCat("; ", held, " held at 0")) << ")\n";
   }
   CheckTwoViewDegeneracy(db, db_report.camera_id, options.max_degenerate_pair_fraction, &report);
   timings["read_database"] = timer.ElapsedSeconds();
@@ -386,6 +399,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   timer.Restart();
   MetricBundleAdjustmentOptions ba = options.metric_ba;
   THROW_CHECK(MetricCameraModelFromName(camera_model, &ba.camera_model));
+  ba.fixed_distortion_params = output_camera.fixed_distortion_params;
   MetricReconstruction metric = MetricReconstructionFromSelfCalibration(projective, calibration);
   Eigen::Matrix3d K_ba_start = calibration.K;
   {
@@ -579,7 +593,8 @@ int RunSelfCalibrator(int argc, char** argv) {
                            "quarch_multistart)");
   manager.AddDefaultOption("SelfCalibration.camera_model", &options.camera_model,
                            "auto (PINHOLE if the database camera has no distortion, else "
-                           "OPENCV), PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV");
+                           "OPENCV with the database model's distortion terms), PINHOLE, "
+                           "SIMPLE_RADIAL, RADIAL or OPENCV");
   manager.AddDefaultOption("SelfCalibration.orientation_prior", &options.orientation_prior,
                            "pairs under 120 degrees: view_graph (maximum spanning tree on "
                            "inlier counts) or consecutive (image order)");

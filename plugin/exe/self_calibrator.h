@@ -46,9 +46,10 @@ struct SelfCalibratorOptions {
   // COLMAP camera model of the output: auto, PINHOLE, SIMPLE_RADIAL, RADIAL,
   // OPENCV. auto (default): PINHOLE when the database's camera model has no
   // distortion parameters (SIMPLE_PINHOLE, PINHOLE), else OPENCV, the one of
-  // these four that keeps both focal lengths and models distortion (e.g.
-  // COLMAP's default SIMPLE_RADIAL: images from a real lens). See
-  // ResolveOutputCameraModel.
+  // these four that keeps both focal lengths, with the database model's
+  // distortion terms free and the others held at 0 (SIMPLE_RADIAL, COLMAP's
+  // default: k1; RADIAL: k1, k2; any other model with distortion: k1, k2,
+  // p1, p2). See ResolveOutputCameraModel.
   std::string camera_model = "auto";
   // Orientation prior: "view_graph" (maximum spanning tree on inlier
   // counts, default) or "consecutive" (consecutive registered views in the
@@ -85,10 +86,16 @@ struct SelfCalibratorOptions {
   bool Check() const;
 };
 
-// The output camera model for `requested` (SelfCalibratorOptions::camera_model)
-// and the database camera's COLMAP model id: `requested` itself unless it is
-// "auto" (then PINHOLE or OPENCV, see camera_model).
-std::string ResolveOutputCameraModel(const std::string& requested, int database_model_id);
+// The output camera for `requested` (SelfCalibratorOptions::camera_model) and
+// the database camera's COLMAP model id: `requested` itself (all its
+// distortion terms free) unless it is "auto" (see camera_model).
+struct OutputCameraModel {
+  std::string name;  // PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV
+  // Distortion parameters held at 0 (MetricBundleAdjustmentOptions::
+  // fixed_distortion_params), e.g. {1, 2, 3} = OPENCV's k2, p1, p2.
+  std::vector<int> fixed_distortion_params;
+};
+OutputCameraModel ResolveOutputCameraModel(const std::string& requested, int database_model_id);
 
 struct SelfCalibratorResult {
   nlohmann::json report;  // what report.json holds

@@ -108,9 +108,16 @@ TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
   SyntheticDatabaseOptions db_options;
   db_options.camera_model = "SIMPLE_RADIAL";
   const fs::path db = Database(scene, "database.db", db_options);
-  EXPECT_EQ(ResolveOutputCameraModel("auto", CameraModelNameToId("SIMPLE_RADIAL")), "OPENCV");
-  EXPECT_EQ(ResolveOutputCameraModel("auto", CameraModelNameToId("SIMPLE_PINHOLE")), "PINHOLE");
-  EXPECT_EQ(ResolveOutputCameraModel("RADIAL", CameraModelNameToId("PINHOLE")), "RADIAL");
+  auto resolve = [](const std::string& requested, const std::string& db_model) {
+    return ResolveOutputCameraModel(requested, CameraModelNameToId(db_model));
+  };
+  EXPECT_EQ(resolve("auto", "SIMPLE_RADIAL").name, "OPENCV");
+  EXPECT_EQ(resolve("auto", "SIMPLE_RADIAL").fixed_distortion_params, (std::vector<int>{1, 2, 3}));
+  EXPECT_EQ(resolve("auto", "RADIAL").fixed_distortion_params, (std::vector<int>{2, 3}));
+  EXPECT_TRUE(resolve("auto", "OPENCV").fixed_distortion_params.empty());
+  EXPECT_EQ(resolve("auto", "SIMPLE_PINHOLE").name, "PINHOLE");
+  EXPECT_EQ(resolve("RADIAL", "PINHOLE").name, "RADIAL");
+  EXPECT_TRUE(resolve("OPENCV", "SIMPLE_RADIAL").fixed_distortion_params.empty());
 
   const fs::path out = dir_ / "auto";
   const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
@@ -128,7 +135,7 @@ TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
   EXPECT_NEAR(camera.params[2], K(0, 2), 0.01 * scene.width);
   EXPECT_NEAR(camera.params[3], K(1, 2), 0.01 * scene.width);
   // No distortion in the data: the fitted one moves no image corner by more
-  // than a pixel (its coefficients alone are weakly determined, k2 by k1).
+  // than a pixel.
   double max_shift = 0.0;
   for (const double x : {0.0, double(scene.width)}) {
     for (const double y : {0.0, double(scene.height)}) {
@@ -142,6 +149,10 @@ TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
     }
   }
   EXPECT_LT(max_shift, 1.0);
+  // SIMPLE_RADIAL has k1 only: k2, p1, p2 are held at 0.
+  EXPECT_EQ(camera.params[5], 0.0);
+  EXPECT_EQ(camera.params[6], 0.0);
+  EXPECT_EQ(camera.params[7], 0.0);
   const nlohmann::json report = ReadJsonFile((out / "report.json").string());
   EXPECT_EQ(report["metric_bundle_adjustment"]["camera_model"], "OPENCV");
   EXPECT_EQ(report["options"]["camera_model"], "auto");
