@@ -148,15 +148,29 @@ def camera_path(n, sweep=100.0):
     return poses
 
 
+def max_distorted_radius(k1):
+    """The largest distorted radius r (1 + k1 r^2) reaches on its branch through
+    the origin: infinite for k1 >= 0; for k1 < 0 the mapping folds back at
+    r^2 = -1 / (3 k1), where r_d = (2/3) / sqrt(-3 k1): image points beyond it
+    are the image of no ray."""
+    return np.inf if k1 >= 0 else (2.0 / 3.0) / np.sqrt(-3.0 * k1)
+
+
 def undistort_normalized(xd, yd, k1):
     """The undistorted normalised coordinates (x, y) with (x, y)(1 + k1 r^2) =
-    (xd, yd), r^2 = x^2 + y^2 (COLMAP's SIMPLE_RADIAL), by fixed-point
-    iteration (converges for the moderate k1 this script renders)."""
-    x, y = xd.copy(), yd.copy()
-    for _ in range(50):
-        f = 1.0 + k1 * (x * x + y * y)
-        x, y = xd / f, yd / f
-    return x, y
+    (xd, yd), r^2 = x^2 + y^2 (COLMAP's SIMPLE_RADIAL), on the branch through
+    the origin: bisection on r in [0, r_fold] (k1 < 0) or [0, r_d] (k1 >= 0),
+    where r (1 + k1 r^2) increases. Needs r_d < max_distorted_radius(k1)."""
+    rd = np.hypot(xd, yd)
+    lo = np.zeros_like(rd)
+    hi = np.full_like(rd, 1.0 / np.sqrt(-3.0 * k1)) if k1 < 0 else rd.copy()
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        below = mid * (1.0 + k1 * mid * mid) < rd
+        lo = np.where(below, mid, lo)
+        hi = np.where(below, hi, mid)
+    scale = np.where(rd > 0, 0.5 * (lo + hi) / np.where(rd > 0, rd, 1.0), 1.0)
+    return xd * scale, yd * scale
 
 
 def render(faces, K, R, C, width, height, ss=3, k1=0.0):
@@ -247,6 +261,13 @@ def main():
     cx = args.width / 2 + args.pp_offset[0]
     cy = args.height / 2 + args.pp_offset[1]
     K = np.array([[args.focal, args.skew, cx], [0, args.focal * args.aspect, cy], [0, 0, 1]])
+    corners = np.array([[0, 0, 1], [args.width, 0, 1], [0, args.height, 1],
+                        [args.width, args.height, 1]], float) @ np.linalg.inv(K).T
+    corner_radius = np.hypot(corners[:, 0], corners[:, 1]).max()
+    if corner_radius >= max_distorted_radius(args.k1):
+        parser.error(f"--k1 {args.k1} is too strong for this field of view: the image corners "
+                     f"(normalised radius {corner_radius:.3f}) lie beyond the radius where the "
+                     f"SIMPLE_RADIAL mapping folds back ({max_distorted_radius(args.k1):.3f})")
 
     os.makedirs(os.path.join(args.output_path, "images"), exist_ok=True)
     os.makedirs(os.path.join(args.output_path, "gt_cameras"), exist_ok=True)
