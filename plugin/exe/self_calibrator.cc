@@ -159,10 +159,10 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       ResolveOutputCameraModel(options.camera_model, db_camera.model_id);
   const std::string& camera_model = output_camera.name;
   if (options.camera_model == "auto") {
-    static const char* kOpenCvExtra[] = {"k1", "k2", "p1", "p2"};
+    const CameraModelInfo& out_info = GetCameraModel(CameraModelNameToId(camera_model));
     std::string held;
     for (int k : output_camera.fixed_distortion_params) {
-      held += StrCat(held.empty() ? "" : ", ", kOpenCvExtra[k]);
+      held += StrCat(held.empty() ? "" : ", ", out_info.param_names[out_info.extra_params_idxs[k]]);
     }
     log << "output camera model: " << camera_model << " (auto: the database camera "
         << CameraModelIdToName(db_camera.model_id)
