@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "calib/metric_bundle_adjustment.h"
 #include "calib/util/check.h"
 #include "tests/plugin/command_test_util.h"
 #include "plugin/camera_models.h"
@@ -141,10 +142,8 @@ TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
     for (const double y : {0.0, double(scene.height)}) {
       const double u = (x - camera.params[2]) / camera.params[0];
       const double v = (y - camera.params[3]) / camera.params[1];
-      const double r2 = u * u + v * v;
-      const double radial = camera.params[4] * r2 + camera.params[5] * r2 * r2;
-      const double du = u * radial + 2 * camera.params[6] * u * v + camera.params[7] * (r2 + 2 * u * u);
-      const double dv = v * radial + 2 * camera.params[7] * u * v + camera.params[6] * (r2 + 2 * v * v);
+      double du = 0.0, dv = 0.0;
+      OpenCVModel::Distortion(camera.params.data() + 4, u, v, &du, &dv);
       max_shift = std::max(max_shift, std::hypot(camera.params[0] * du, camera.params[1] * dv));
     }
   }
