@@ -51,7 +51,7 @@
 //   build/bin/sdp_benchmark [--instances N] [--class quarch19,lm22,daq]
 //                           [--reference sdpa|dsdp|both] [--sdpa_epsilon E]
 //                           [--dsdp_epsilon E] [--ours_only] [--repeat R]
-//                           [--scaling_passes P]
+//                           [--scaling_passes P] [--views 4,8,16,32,64]
 // (default N = 40 per row, R = 3.) Each solver solves each instance R times
 // in a row and its time for the instance is the median of those R (every
 // solver alike: a single cold solve right after another solver ran measures
@@ -120,6 +120,9 @@ int Main(int argc, char** argv) {
   // settings (e.g. 10 vs the default 1) on the same instances.
   SdpOptions ours_options;
   std::string classes = "quarch19,lm22,daq";
+  // The view counts of the QUARCH (19) and LM-step (22) rows (profiling one
+  // size); the DAQ row is at 8 views.
+  std::vector<int> view_list = {4, 8, 16, 32, 64};
 #ifdef QUARCH_HAVE_DSDP
   std::string reference = "both";
 #else
@@ -142,6 +145,18 @@ int Main(int argc, char** argv) {
       dsdp_options.epsilon = std::atof(argv[++i]);
     } else if (std::strcmp(argv[i], "--scaling_passes") == 0 && has_value) {
       ours_options.scaling_passes = std::max(0, std::atoi(argv[++i]));
+    } else if (std::strcmp(argv[i], "--views") == 0 && has_value) {
+      view_list.clear();
+      for (const char* p = argv[++i]; *p;) {
+        char* end = nullptr;
+        const long v = std::strtol(p, &end, 10);
+        if (end == p || v < 3) {
+          std::fprintf(stderr, "--views takes a comma-separated list of view counts >= 3\n");
+          return 1;
+        }
+        view_list.push_back(static_cast<int>(v));
+        p = *end == ',' ? end + 1 : end;
+      }
     } else if (std::strcmp(argv[i], "--ours_only") == 0) {
       ours_only = true;
     } else {
@@ -271,12 +286,12 @@ int Main(int argc, char** argv) {
   auto ident = [](double v) { return v; };
   auto floor_scale = [](const SdpModel&) { return 1e-3; };
   auto ftf_scale = [](const SdpModel& m) { return -m.lmi(0)(3, 3).constant(); };
-  for (int views : {4, 8, 16, 32, 64}) {
+  for (int views : view_list) {
     run("quarch19", views,
         [](Rng& rng, int v, int) { return sdp_test::QuarchModel(sdp_test::RandomQuarchData(rng, v)); },
         log2det, floor_scale);
   }
-  for (int views : {4, 8, 16, 32, 64}) {
+  for (int views : view_list) {
     run("lm22", views,
         [](Rng& rng, int v, int) {
           const sdp_test::QuarchData d = sdp_test::RandomQuarchData(rng, v);
