@@ -295,6 +295,29 @@ std::vector<double> MetricReprojectionErrors(const MetricReconstruction& r,
 // ---------------------------------------------------------------------------
 // Options and summary.
 
+std::vector<int> MetricBundleAdjustmentHeldParams(const MetricBundleAdjustmentOptions& options,
+                                                  MetricCameraModel model) {
+  std::vector<int> held;
+  if (!options.refine_focal) {
+    for (int i : MetricCameraModelFocalIdxs(model)) held.push_back(i);
+  }
+  if (!options.refine_principal_point) {
+    for (int i : MetricCameraModelPrincipalPointIdxs(model)) held.push_back(i);
+  }
+  const std::vector<int> extra = MetricCameraModelExtraIdxs(model);
+  if (!options.refine_distortion) {
+    held.insert(held.end(), extra.begin(), extra.end());
+  } else {
+    for (int k : options.fixed_distortion_params) {
+      THROW_CHECK(k >= 0 && k < static_cast<int>(extra.size()));
+      held.push_back(extra[k]);
+    }
+  }
+  std::sort(held.begin(), held.end());
+  held.erase(std::unique(held.begin(), held.end()), held.end());
+  return held;
+}
+
 bool MetricBundleAdjustmentOptions::Check() const {
   MetricCameraModel m;
   return MetricCameraModelFromId(static_cast<int>(camera_model), &m) && loss_scale_px > 0 &&
@@ -478,25 +501,7 @@ PassResult RunPass(const MetricBundleAdjustmentOptions& options, bool robust,
   }
   ordering->AddElementToGroup(params, 1);
 
-  // Intrinsics held constant by the refine_* flags.
-  std::vector<int> constant;
-  if (!options.refine_focal) {
-    for (int i : MetricCameraModelFocalIdxs(camera->model)) constant.push_back(i);
-  }
-  if (!options.refine_principal_point) {
-    for (int i : MetricCameraModelPrincipalPointIdxs(camera->model)) constant.push_back(i);
-  }
-  if (!options.refine_distortion) {
-    for (int i : MetricCameraModelExtraIdxs(camera->model)) constant.push_back(i);
-  } else {
-    const std::vector<int> extra = MetricCameraModelExtraIdxs(camera->model);
-    for (int k : options.fixed_distortion_params) {
-      THROW_CHECK(k >= 0 && k < static_cast<int>(extra.size()));
-      constant.push_back(extra[k]);
-    }
-  }
-  std::sort(constant.begin(), constant.end());
-  constant.erase(std::unique(constant.begin(), constant.end()), constant.end());
+  const std::vector<int> constant = MetricBundleAdjustmentHeldParams(options, camera->model);
   const int num_params = static_cast<int>(camera->params.size());
   if (static_cast<int>(constant.size()) == num_params) {
     problem.SetParameterBlockConstant(params);

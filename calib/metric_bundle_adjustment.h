@@ -304,6 +304,11 @@ struct MetricBundleAdjustmentOptions {
   bool Check() const;
 };
 
+// The indices into the params of `model` that the BA holds constant under
+// `options` (refine_* flags, fixed_distortion_params), sorted.
+std::vector<int> MetricBundleAdjustmentHeldParams(const MetricBundleAdjustmentOptions& options,
+                                                  MetricCameraModel model);
+
 struct MetricBundleAdjustmentSummary {
   bool success = false;
   std::string message;  // why it failed, or the Ceres report of each pass

@@ -34,7 +34,8 @@ bool SyntheticSceneOptions::Check() const {
          min_rotation_deg >= 0 && max_rotation_deg >= min_rotation_deg &&
          max_rotation_deg <= 180 && focal_length > 0 && aspect_ratio > 0 && width > 0 &&
          height > 0 && pixel_noise >= 0 && missing_fraction >= 0 && missing_fraction < 1 &&
-         outlier_fraction >= 0 && outlier_fraction < 1;
+         outlier_fraction >= 0 && outlier_fraction < 1 && orbit_sweep_deg >= 0 &&
+         std::abs(orbit_elevation_deg) < 90;
 }
 
 Eigen::Matrix3d AxisAngleRotation(const Eigen::Vector3d& axis, double angle) {
@@ -71,26 +72,50 @@ SyntheticScene GenerateSyntheticScene(const SyntheticSceneOptions& options) {
   scene.points.resize(options.num_points);
   for (auto& X : scene.points) X = RandomInBall(&rng, options.sphere_radius);
 
-  // Camera orientations: a random first one, then each next one rotated by an
-  // angle in [min, max] about a random axis, so that the relative rotation of
-  // consecutive views has exactly that angle. Each camera faces the origin:
-  // its centre is placed on its optical axis, at a random distance, then
-  // perturbed.
-  Eigen::Matrix3d R = AxisAngleRotation(RandomUnitVector(&rng), kPi * uniform(rng));
-  for (int i = 0; i < options.num_views; ++i) {
-    if (i > 0) {
-      const double angle_deg =
-          options.min_rotation_deg +
-          (options.max_rotation_deg - options.min_rotation_deg) * uniform(rng);
-      R = AxisAngleRotation(RandomUnitVector(&rng), angle_deg * kPi / 180.0) * R;
+  if (options.path == SyntheticSceneOptions::Path::kOrbit) {
+    const double radius = 0.5 * (options.min_distance + options.max_distance);
+    for (int i = 0; i < options.num_views; ++i) {
+      const double a = options.num_views > 1 ? i / double(options.num_views - 1) : 0.0;
+      const double az = (a - 0.5) * options.orbit_sweep_deg * kPi / 180.0;
+      const double el =
+          (options.orbit_elevation_deg + options.orbit_wobble_deg * std::sin(2.3 * kPi * a)) * kPi /
+          180.0;
+      const double roll = options.orbit_wobble_deg * std::sin(2.0 * kPi * a + 0.5) * kPi / 180.0;
+      const Eigen::Vector3d center =
+          radius * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az),
+                                   std::sin(el));
+      const Eigen::Vector3d z = -center.normalized();
+      const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
+      const Eigen::Vector3d y = z.cross(x);
+      Eigen::Matrix3d R;
+      R.row(0) = std::cos(roll) * x + std::sin(roll) * y;
+      R.row(1) = -std::sin(roll) * x + std::cos(roll) * y;
+      R.row(2) = z;
+      scene.R.push_back(R);
+      scene.t.push_back(-R * center);
     }
-    const double distance =
-        options.min_distance + (options.max_distance - options.min_distance) * uniform(rng);
-    const Eigen::Vector3d axis = R.transpose() * Eigen::Vector3d::UnitZ();
-    const Eigen::Vector3d center =
-        -distance * axis + RandomInBall(&rng, options.translation_perturbation);
-    scene.R.push_back(R);
-    scene.t.push_back(-R * center);
+  } else {
+    // Camera orientations: a random first one, then each next one rotated by
+    // an angle in [min, max] about a random axis, so that the relative
+    // rotation of consecutive views has exactly that angle. Each camera
+    // faces the origin: its centre is placed on its optical axis, at a random
+    // distance, then perturbed.
+    Eigen::Matrix3d R = AxisAngleRotation(RandomUnitVector(&rng), kPi * uniform(rng));
+    for (int i = 0; i < options.num_views; ++i) {
+      if (i > 0) {
+        const double angle_deg =
+            options.min_rotation_deg +
+            (options.max_rotation_deg - options.min_rotation_deg) * uniform(rng);
+        R = AxisAngleRotation(RandomUnitVector(&rng), angle_deg * kPi / 180.0) * R;
+      }
+      const double distance =
+          options.min_distance + (options.max_distance - options.min_distance) * uniform(rng);
+      const Eigen::Vector3d axis = R.transpose() * Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d center =
+          -distance * axis + RandomInBall(&rng, options.translation_perturbation);
+      scene.R.push_back(R);
+      scene.t.push_back(-R * center);
+    }
   }
   for (int i = 0; i + 1 < options.num_views; ++i) {
     scene.consecutive_rotation_deg.push_back(scene.RelativeRotationDeg(i, i + 1));

@@ -47,6 +47,20 @@ struct SyntheticSceneOptions {
   // Fraction of the remaining observations replaced by a uniform random
   // position in the image (outliers).
   double outlier_fraction = 0.0;
+  // Camera path: kRandom, the protocol above; kOrbit, a level orbit: centres
+  // on a horizontal circle (world z up) of radius (min_distance +
+  // max_distance) / 2 around the origin, azimuth over orbit_sweep_deg, each
+  // view looking at the origin with no roll from orbit_elevation_deg above
+  // the horizon. Every relative rotation is then about z: planar motion,
+  // critical for self-calibration with constant intrinsics (Sturm 1997).
+  // orbit_wobble_deg > 0 makes the elevation and the roll oscillate by that
+  // much (a hand-held orbit). The rotation and translation options above are
+  // not used by kOrbit.
+  enum class Path { kRandom, kOrbit };
+  Path path = Path::kRandom;
+  double orbit_sweep_deg = 140.0;
+  double orbit_elevation_deg = 25.0;
+  double orbit_wobble_deg = 0.0;
   // Drop observations whose true projection falls outside the image.
   bool clip_to_image = true;
   uint64_t seed = 0;
