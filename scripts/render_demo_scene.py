@@ -17,10 +17,11 @@ Writes, in the layout of ../shared/data (see its README):
 
 Usage: render_demo_scene.py --output_path OUT [--num_views 12] [--width 640]
        [--height 480] [--seed 0] [--focal 1150] [--aspect 1] [--skew 0]
-       [--pp_offset 44 -36] [--azimuth_sweep 100] [--k1 0]
+       [--pp_offset 44 -36] [--azimuth_sweep 100] [--orbit WOBBLE] [--k1 0]
 (--focal .. --pp_offset, --k1: another camera than the demo's, e.g. to check
 that nothing is tuned to it; --azimuth_sweep: the path's azimuth range in
-degrees. The gt_cameras files' distortion line holds k1.)
+degrees; --orbit W: a level orbit whose elevation and roll oscillate by W
+degrees, at W = 0 planar motion, which self-calibration cannot resolve. The gt_cameras files' distortion line holds k1.)
 """
 
 import argparse
@@ -131,19 +132,32 @@ def look_at(center, target, roll_deg):
     return np.stack([xr, yr, z])
 
 
-def camera_path(n, sweep=100.0):
+def camera_path(n, sweep=100.0, orbit=None):
     """Centres and rotations: azimuth sweeps `sweep` degrees (default 100),
     elevation and roll oscillate, the look-at target wanders, so rotation axes
-    vary."""
+    vary. orbit (degrees): a level orbit instead (constant distance, a target
+    on the vertical axis through the orbit's centre, elevation and roll
+    oscillating by `orbit` degrees): at 0 every relative rotation is about the
+    world's vertical axis, planar motion, a critical motion sequence for
+    self-calibration with constant intrinsics (Sturm, CVPR 1997), the path of
+    a photographer walking around an object at one height."""
     poses = []
     for i in range(n):
         s = i / max(n - 1, 1)
         az = np.deg2rad(-70 - sweep / 2 + sweep * s)
-        el = np.deg2rad(28 + 14 * np.sin(2.3 * np.pi * s))
-        dist = 10.5 + 1.2 * np.cos(1.7 * np.pi * s)
+        if orbit is not None:
+            # The target on the orbit's axis: every relative rotation is about
+            # the vertical exactly when the wobble (degrees of elevation and
+            # roll oscillation, a hand-held orbit) is 0.
+            el = np.deg2rad(28.0 + orbit * np.sin(2.3 * np.pi * s))
+            dist, roll = 10.5, orbit * np.sin(2 * np.pi * s + 0.5)
+            target = np.array([0.0, 0.0, 0.7])
+        else:
+            el = np.deg2rad(28 + 14 * np.sin(2.3 * np.pi * s))
+            dist = 10.5 + 1.2 * np.cos(1.7 * np.pi * s)
+            target = np.array([0.6 * np.sin(3 * s), 0.8 - 0.8 * s, 0.7 + 0.3 * np.cos(2 * s)])
+            roll = 14 * np.sin(2 * np.pi * s + 0.5)
         center = dist * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-        target = np.array([0.6 * np.sin(3 * s), 0.8 - 0.8 * s, 0.7 + 0.3 * np.cos(2 * s)])
-        roll = 14 * np.sin(2 * np.pi * s + 0.5)
         poses.append((center, look_at(center, target, roll)))
     return poses
 
@@ -252,6 +266,9 @@ def main():
                         metavar=("DX", "DY"), help="principal point minus the image centre")
     parser.add_argument("--azimuth_sweep", type=float, default=100.0,
                         help="degrees of azimuth the camera path covers")
+    parser.add_argument("--orbit", type=float, default=None, metavar="WOBBLE_DEG",
+                        help="a level orbit with elevation and roll oscillating by this many "
+                             "degrees (0: planar motion, critical for self-calibration)")
     parser.add_argument("--k1", type=float, default=0.0,
                         help="SIMPLE_RADIAL distortion (COLMAP's convention; 0: none)")
     args = parser.parse_args()
@@ -272,7 +289,7 @@ def main():
     os.makedirs(os.path.join(args.output_path, "images"), exist_ok=True)
     os.makedirs(os.path.join(args.output_path, "gt_cameras"), exist_ok=True)
     np.savetxt(os.path.join(args.output_path, "K.txt"), K, fmt="%.10g")
-    poses = camera_path(args.num_views, args.azimuth_sweep)
+    poses = camera_path(args.num_views, args.azimuth_sweep, args.orbit)
     global _JOB
     _JOB = (faces, K, poses, args)
     jobs = max(1, min(args.jobs, args.num_views))

@@ -12,6 +12,7 @@
 #include <numeric>
 #include <set>
 
+#include "calib/intrinsics_covariance.h"
 #include "calib/util/check.h"
 #include "calib/util/timer.h"
 #include "plugin/camera_models.h"
@@ -479,6 +480,47 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   log << ba_summary.Summary() << "\n";
   timings["metric_bundle_adjustment"] = timer.ElapsedSeconds();
   if (!ba_ok) throw InputError(StrCat("metric bundle adjustment failed: ", ba_summary.message));
+
+  // How well the images determine the camera (calib/intrinsics_covariance.h):
+  // a (nearly) critical motion, e.g. a level orbit, leaves a direction of
+  // the intrinsics undetermined, and the K found along it is arbitrary.
+  timer.Restart();
+  const IntrinsicsCovariance cov = EstimateIntrinsicsCovariance(
+      metric, result.camera, MetricBundleAdjustmentHeldParams(ba, result.camera.model));
+  timings["intrinsics_covariance"] = timer.ElapsedSeconds();
+  log << "camera uncertainty: " << cov.message << "\n";
+  const std::vector<std::string>& param_names =
+      GetCameraModel(static_cast<int>(result.camera.model)).param_names;
+  {
+    // JSON has no infinity: an undetermined parameter's deviation is null.
+    auto JsonNumber = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
+    nlohmann::json stddev = nlohmann::json::object();
+    for (size_t i = 0; i < cov.stddev.size(); ++i) {
+      stddev[param_names[i]] = JsonNumber(cov.stddev[i]);
+    }
+    report["intrinsics_uncertainty"] = {
+        {"success", cov.success},
+        {"message", cov.message},
+        {"stddev", stddev},
+        {"sigma_px", cov.sigma_px},
+        {"max_relative_stddev", JsonNumber(cov.max_relative_stddev)},
+        {"max_relative_stddev_param",
+         cov.max_relative_stddev_param >= 0 ? param_names[cov.max_relative_stddev_param] : ""},
+        {"max_allowed_relative_stddev", options.max_intrinsics_relative_stddev}};
+    log << "standard deviations:";
+    for (size_t i = 0; i < cov.stddev.size(); ++i) log << " " << param_names[i] << " " << cov.stddev[i];
+    log << "\n";
+  }
+  if (options.max_intrinsics_relative_stddev > 0 && cov.success &&
+      !(cov.max_relative_stddev <= options.max_intrinsics_relative_stddev)) {
+    throw InputError(StrCat(
+        "degenerate motion: the images do not determine the camera (standard deviation of ",
+        param_names[cov.max_relative_stddev_param], " ", 100.0 * cov.max_relative_stddev,
+        " % of the focal length, more than ", 100.0 * options.max_intrinsics_relative_stddev,
+        " %; --SelfCalibration.max_intrinsics_relative_stddev): the motion is close to critical "
+        "for self-calibration, e.g. a level orbit or rotations about one axis; add views from "
+        "other heights or tilts"));
+  }
   int model_id = -1;
   std::vector<double> params;
   MetricCameraToColmap(result.camera, &model_id, &params);
@@ -547,7 +589,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                        {"write_to_database", options.write_to_database},
                        {"backup", options.backup},
                        {"max_degenerate_pair_fraction", options.max_degenerate_pair_fraction},
-                       {"min_rotation_deg", options.min_rotation_deg}};
+                       {"min_rotation_deg", options.min_rotation_deg},
+                       {"max_intrinsics_relative_stddev", options.max_intrinsics_relative_stddev}};
   WriteJsonFileAtomically((std::filesystem::path(options.output_path) / "report.json").string(),
                           report);
 
@@ -603,6 +646,11 @@ int RunSelfCalibrator(int argc, char** argv) {
                            "refuse when more pairs than this are planar or panoramic");
   manager.AddDefaultOption("SelfCalibration.min_rotation_deg", &options.min_rotation_deg,
                            "refuse a motion rotating less than this (pure translation)");
+  manager.AddDefaultOption("SelfCalibration.max_intrinsics_relative_stddev",
+                           &options.max_intrinsics_relative_stddev,
+                           "refuse when a focal length's or the principal point's standard "
+                           "deviation after the metric BA exceeds this fraction of the focal "
+                           "length (critical motion, e.g. a level orbit; <= 0: no check)");
   manager.AddDefaultOption("SelfCalibration.retry_calibration_views",
                            &options.retry_calibration_views,
                            "retry on windows of this many views of the registration order when "

@@ -68,6 +68,12 @@ struct SelfCalibratorOptions {
   // Largest relative rotation below this (degrees) is refused as a pure
   // translation.
   double min_rotation_deg = 2.0;
+  // The camera is refused (degenerate motion) when, after the metric BA, the
+  // standard deviation of a focal length or a principal point coordinate
+  // exceeds this fraction of the focal length (calib/intrinsics_covariance.h:
+  // first-order, from the BA's Jacobian): a (nearly) critical motion, e.g. a
+  // level orbit. <= 0: no check (the deviations are still reported).
+  double max_intrinsics_relative_stddev = 0.02;
   // When the self-calibration fails, its K is implausible (IsPlausibleK), or
   // fewer than retry_min_agreeing_fraction of the upgraded views agree with
   // it (calib/metric_registration.h: ViewAgreesWithK), retry with the plane

@@ -311,6 +311,53 @@ TEST_F(SelfCalibratorTest, PlanarPairsAreRefusedAsDegenerate) {
   EXPECT_NE(ErrorLine(r.output).find("planar scene"), std::string::npos) << r.output;
 }
 
+// A level orbit (every relative rotation about the vertical) is a critical
+// motion: the camera's fy and cy are not determined even with zero skew. It
+// is refused after the metric BA from the standard deviations of the camera
+// (calib/intrinsics_covariance.h), the database untouched; the same orbit
+// with 10 degrees of tilt and roll calibrates, its deviations in report.json.
+TEST_F(SelfCalibratorTest, LevelOrbitIsRefusedAsCriticalMotion) {
+  for (const double wobble : {0.0, 10.0}) {
+    SCOPED_TRACE(::testing::Message() << "wobble " << wobble);
+    SyntheticSceneOptions so;
+    so.path = SyntheticSceneOptions::Path::kOrbit;
+    so.orbit_wobble_deg = wobble;
+    so.num_views = 8;
+    so.num_points = 400;
+    so.pixel_noise = 0.3;
+    so.focal_length = 420.0;
+    so.principal_point_x = 140.0;
+    so.principal_point_y = 118.0;
+    so.seed = 36;
+    const SyntheticScene scene = GenerateSyntheticScene(so);
+    const fs::path db = Database(scene, wobble == 0 ? "orbit.db" : "tilted.db");
+    const std::string bytes = FileBytes(db);
+    const fs::path out = dir_ / (wobble == 0 ? "orbit" : "tilted");
+    const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
+                                      " --output_path " + out.string() + " --write_to_database 1");
+    if (wobble == 0) {
+      EXPECT_EQ(r.exit_code, 1) << r.output;
+      const std::string error = ErrorLine(r.output);
+      EXPECT_NE(error.find("degenerate motion"), std::string::npos) << r.output;
+      EXPECT_NE(error.find("critical"), std::string::npos) << r.output;
+      EXPECT_EQ(FileBytes(db), bytes);
+      EXPECT_FALSE(fs::exists(db.string() + ".bak"));
+      EXPECT_FALSE(fs::exists(out / "cameras.bin"));
+    } else {
+      ASSERT_EQ(r.exit_code, 0) << r.output;
+      const nlohmann::json report = ReadJsonFile((out / "report.json").string());
+      const nlohmann::json& u = report["intrinsics_uncertainty"];
+      EXPECT_TRUE(u["success"].get<bool>());
+      EXPECT_LT(u["max_relative_stddev"].get<double>(), 0.02);
+      EXPECT_GT(u["stddev"]["fy"].get<double>(), 0.0);
+      const SparseModel model = ReadSparseModel(out.string());
+      const ModelCamera& camera = model.cameras.begin()->second;
+      EXPECT_NEAR(camera.params[1], scene.K(1, 1), 0.02 * scene.K(1, 1));
+      EXPECT_NEAR(camera.params[3], scene.K(1, 2), 0.02 * scene.K(1, 1));
+    }
+  }
+}
+
 TEST(MaximumSpanningTree, KeepsTheHeaviestEdges) {
   // A 4-cycle 0-1-2-3-0 with one light edge, plus a light chord.
   const std::vector<std::pair<std::pair<int, int>, double>> edges = {
