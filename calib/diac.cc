@@ -85,6 +85,7 @@ DiacResult EstimateDiac(const std::vector<Eigen::Matrix3d>& H) {
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
   const Eigen::VectorXd s = svd.singularValues();
   result.relative_residual = s(0) > 0 ? s(5) / s(0) : 0.0;
+  result.null_space_ratio = s(4) > 0 ? s(5) / s(4) : 1.0;
   const Eigen::VectorXd w = svd.matrixV().col(5);
   Eigen::Matrix3d omega;
   for (int k = 0; k < 6; ++k) {

@@ -43,6 +43,12 @@ struct DiacResult {
   // Smallest singular value of the stacked system / largest: the algebraic
   // residual of the constant-intrinsics constraint (0 for exact data).
   double relative_residual = 0.0;
+  // The smallest singular value over the second smallest: near 0 when the
+  // views determine omega* (up to scale), near 1 when the solutions form a
+  // (nearly) 2-dimensional family, e.g. every rotation about one axis
+  // (planar motion: omega* + b (K a)(K a)' fits as well, a the axis), a
+  // critical motion for constant intrinsics. Diagnostic only.
+  double null_space_ratio = 0.0;
   double min_eigenvalue = 0.0;  // of omega*
   bool success() const { return status == DiacStatus::kSuccess; }
 };

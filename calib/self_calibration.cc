@@ -572,6 +572,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   const std::vector<Matrix34d> PA = TransformCameras(PQ, HA);
   const DiacResult diac = EstimateDiac(InfiniteHomographies(subset(PA), Eigen::Vector4d::UnitW()));
   result.diac_relative_residual = diac.relative_residual;
+  result.diac_null_space_ratio = diac.null_space_ratio;
   if (!diac.success()) {
     result.stages.push_back({"metric", timer.ElapsedSeconds(), diac.message});
     return finish(diac.status == DiacStatus::kNotPositiveDefinite

@@ -212,6 +212,8 @@ struct SelfCalibrationResult {
   // QUARCH*M: the smallest over every accepted iterate (>= 0: all in the set).
   double min_lmi_eigenvalue_iterates = 0.0;
   double diac_relative_residual = 0.0;
+  // DiacResult::null_space_ratio of the final DIAC (near 1: critical motion).
+  double diac_null_space_ratio = 0.0;
   std::vector<StageReport> stages;
   double total_seconds = 0.0;
 

@@ -126,6 +126,7 @@ nlohmann::json SelfCalibrationResultToJson(const SelfCalibrationResult& result,
       {"min_lmi_eigenvalue_final", result.min_lmi_eigenvalue_final},
       {"min_lmi_eigenvalue_iterates", result.min_lmi_eigenvalue_iterates},
       {"diac_relative_residual", result.diac_relative_residual},
+      {"diac_null_space_ratio", result.diac_null_space_ratio},
   };
   nlohmann::json stages = nlohmann::json::array();
   for (const auto& s : result.stages) {

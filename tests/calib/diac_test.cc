@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cmath>
+#include <random>
 
 #include "calib/metric_upgrade.h"
 #include "tests/calib/projective_scene.h"
@@ -41,6 +43,34 @@ TEST(Diac, TruePlaneGivesK) {
     K /= K(2, 2);
     EXPECT_LT(RelativeError(K, ps.scene.K), 1e-9) << K;
   }
+}
+
+// Infinite homographies K R_i K^-1 with a perturbation of relative size 1e-4:
+// for rotations about varied axes the DIAC's null space is one-dimensional
+// (null_space_ratio small); for rotations about one axis (planar motion,
+// omega* + b (K a)(K a)' fits as well) it is two-dimensional (ratio O(1)).
+TEST(Diac, NullSpaceRatioFlagsRotationsAboutOneAxis) {
+  // In normalised image coordinates (as SelfCalibrate uses them).
+  Eigen::Matrix3d K;
+  K << 1.2, 0, 0.03, 0, 1.23, -0.02, 0, 0, 1;
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> normal(0.0, 1e-4);
+  auto homographies = [&](bool one_axis) {
+    std::vector<Eigen::Matrix3d> H = {Eigen::Matrix3d::Identity()};
+    for (int i = 1; i < 6; ++i) {
+      const Eigen::Vector3d axis =
+          one_axis ? Eigen::Vector3d(0.0, 1.0, 0.3) : Eigen::Vector3d(std::sin(i), 1.0, std::cos(2 * i));
+      Eigen::Matrix3d Hi = K * AxisAngleRotation(axis, 0.2 * i) * K.inverse();
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) Hi(r, c) += normal(rng) * Hi.norm();
+      H.push_back(Hi);
+    }
+    return H;
+  };
+  const DiacResult general = EstimateDiac(homographies(false));
+  const DiacResult planar = EstimateDiac(homographies(true));
+  EXPECT_LT(general.null_space_ratio, 0.01) << general.message;
+  EXPECT_GT(planar.null_space_ratio, 0.2) << planar.message;
 }
 
 TEST(Diac, UpperCholesky) {
