@@ -199,6 +199,39 @@ TEST(SelfCalibration, CamerasOnlyInput) {
   EXPECT_NE(r.stages[0].message.find("no points"), std::string::npos);
 }
 
+// calibration_views: the upgrade is anchored at the subset, so that its
+// views decompose to K even when another view (here view 0, the frame's
+// reference, with its image warped by a homography: another camera) is
+// inconsistent with them, as in a drifting reconstruction; view 0 itself
+// then does not.
+TEST(SelfCalibration, SubsetUpgradeIsAnchoredAtTheSubset) {
+  SyntheticSceneOptions options;
+  options.num_views = 7;
+  options.num_points = 100;
+  options.seed = 8700;
+  test::ProjectiveScene ps = test::MakeProjectiveScene(options, 0.5, /*random_signs=*/false);
+  ps.reconstruction.points.clear();
+  ps.reconstruction.observations.clear();
+  Eigen::Matrix3d A;
+  A << 1.15, 0.05, -20, 0, 0.9, 15, 0, 0, 1;
+  ps.reconstruction.views[0].P = A * ps.reconstruction.views[0].P;
+  SelfCalibrationOptions so;
+  so.method = SelfCalibrationMethod::kQuarchStarM;
+  so.calibration_views = {1, 2, 3, 4, 5, 6};
+  for (int i = 1; i < 6; ++i) so.orientation_pairs.push_back({i, i + 1, false});
+  so.start_plane = ps.plane_at_infinity;
+  const SelfCalibrationResult r = SelfCalibrate(ps.reconstruction, so);
+  ASSERT_TRUE(r.success()) << r.message;
+  const Eigen::Matrix3d& K = ps.scene.K;
+  EXPECT_LT((r.K - K).norm(), 1e-6 * K.norm()) << r.K;
+  for (int i = 1; i < 7; ++i) {
+    const Eigen::Matrix3d Ki = r.metric_decompositions[i].K / r.metric_decompositions[i].K(2, 2);
+    EXPECT_LT((Ki - K).norm(), 1e-6 * K.norm()) << "view " << i << "\n" << Ki;
+  }
+  const Eigen::Matrix3d K0 = r.metric_decompositions[0].K / r.metric_decompositions[0].K(2, 2);
+  EXPECT_GT((K0 - K).norm(), 1e-2 * K.norm()) << K0;
+}
+
 TEST(SelfCalibration, FailureStatuses) {
   SyntheticSceneOptions options;
   options.num_views = 4;
