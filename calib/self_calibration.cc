@@ -581,24 +581,23 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                   diac.message);
   }
   // The metric upgrade H_M = diag(L^-1, 1) with L L' the absolute dual conic
-  // on the plane at infinity in the affine frame, from the DIAC of the first
-  // calibration view s (the reference of the homographies above):
-  // L = M_s^-1 K, so that P_s^A H_M^-1 = [K | m_s]. With every view
-  // calibrating (s = 0, M_0 = I in this frame) it is diag(K^-1, 1), Sec. 3.4
-  // of the paper; for a subset (calibration_views) anchoring at view 0 would
-  // be the same only if the reconstruction were affinely consistent between
-  // view 0 and the subset, which a drifting one (a chain of views) is not:
-  // the subset's own views then upgrade with K_i far from K.
-  Eigen::Matrix3d Ms = PA[cal_views[0]].leftCols<3>();
+  // on the plane at infinity in the affine frame: from the DIAC of view s,
+  // L = M_s^-1 K (M_s its affine camera, det 1), so that P_s^A H_M^-1 =
+  // [K | m_s]. s = 0 (M_0 = I in this frame: diag(K^-1, 1), Sec. 3.4 of the
+  // paper) unless anchor_upgrade_at_calibration_view (s =
+  // calibration_views[0]). Both are the same for an affinely consistent
+  // reconstruction; for a drifting one each makes the views near s metric.
+  const int anchor = options.anchor_upgrade_at_calibration_view ? cal_views[0] : 0;
+  Eigen::Matrix3d Ms = PA[anchor].leftCols<3>();
   const double det_s = Ms.determinant();
   if (!(std::abs(det_s) > 0) || !std::isfinite(det_s)) {
     result.stages.push_back({"metric", timer.ElapsedSeconds(), diac.message});
     return finish(SelfCalibrationStatus::kDegenerate,
-                  StrCat("the affine camera of view ", cal_views[0], " is singular"));
+                  StrCat("the affine camera of view ", anchor, " is singular"));
   }
   Ms /= std::cbrt(det_s);  // det(Ms) = 1 (the real cube root keeps the sign)
   Eigen::Matrix4d HM = Eigen::Matrix4d::Identity();
-  HM.topLeftCorner<3, 3>() = diac.K.inverse() * Ms;
+  HM.topLeftCorner<3, 3>() = anchor == 0 ? diac.K.inverse() : Eigen::Matrix3d(diac.K.inverse() * Ms);
   Eigen::Matrix4d H = HM * HA * HQ;
   // The mirror ambiguity: with every camera scaled to det(M) > 0, the points
   // must be in front (sgn(w X_4) > 0); flip X_4 (a point reflection) if most

@@ -82,6 +82,12 @@ struct SelfCalibrationOptions {
   // from the initial pair of a plane-dominated scene). At least 3 if given.
   // The orientation pairs should be among these views.
   std::vector<int> calibration_views;
+  // The metric upgrade makes view 0 exactly K [R | t] (false, the paper's
+  // frame) or the first calibration view (true). The same for an affinely
+  // consistent reconstruction; for one that drifts along a chain of views,
+  // the views near the anchor are the metric ones (e.g. a window of
+  // calibration_views far from view 0).
+  bool anchor_upgrade_at_calibration_view = false;  // default false
   // Pairs of the modulus cost (18); empty: all pairs i < j (of the
   // calibration views).
   std::vector<std::pair<int, int>> cost_pairs;

@@ -231,6 +231,32 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     j.erase("metric_cameras");
     return j;
   };
+  // The views in the order the projective front end registered them.
+  const int num_views = projective.num_views();
+  std::vector<int> order;
+  {
+    std::map<int, int> view_of_input;  // input image index -> view
+    for (size_t k = 0; k < input.images.size(); ++k) {
+      auto it = view_of_image.find(input.images[k].image_id);
+      if (it != view_of_image.end()) view_of_input[static_cast<int>(k)] = it->second;
+    }
+    std::vector<char> seen(num_views, 0);
+    for (int image : projective_report.registration_order) {
+      auto it = view_of_input.find(image);
+      if (it != view_of_input.end() && !seen[it->second]) {
+        order.push_back(it->second);
+        seen[it->second] = 1;
+      }
+    }
+    for (int v = 0; v < num_views; ++v) {
+      if (!seen[v]) order.push_back(v);
+    }
+  }
+  // Every view calibrates, in that order: the first registered view (of the
+  // initial pair, the best determined) is the reference of the infinite
+  // homographies and the anchor of the upgrade, rather than the database's
+  // first image (e.g. the end of a chain of sequentially matched images).
+  sc.calibration_views = order;
   SelfCalibrationResult calibration = SelfCalibrate(projective, sc);
   PrintSelfCalibrationStages(calibration, log);
   report["self_calibration"] = calibration_json(calibration);
@@ -243,7 +269,6 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     for (const auto& d : c.metric_decompositions) view_K.push_back(d.K);
     return NumViewsAgreeingWithK(c.K, view_K, options.metric_registration);
   };
-  const int num_views = projective.num_views();
   const int window = std::min(options.retry_calibration_views, num_views);
   int best_agreeing = num_agreeing(calibration, sc);
   const int min_agreeing =
@@ -258,26 +283,6 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                                                               : "weakly supported")
         << " (" << reason << "): again with the plane at infinity from windows of " << window
         << " views along the order of registration\n";
-    // The views in the order the projective front end registered them.
-    std::vector<int> order;
-    {
-      std::map<int, int> view_of_input;  // input image index -> view
-      for (size_t k = 0; k < input.images.size(); ++k) {
-        auto it = view_of_image.find(input.images[k].image_id);
-        if (it != view_of_image.end()) view_of_input[static_cast<int>(k)] = it->second;
-      }
-      std::vector<char> seen(num_views, 0);
-      for (int image : projective_report.registration_order) {
-        auto it = view_of_input.find(image);
-        if (it != view_of_input.end() && !seen[it->second]) {
-          order.push_back(it->second);
-          seen[it->second] = 1;
-        }
-      }
-      for (int v = 0; v < num_views; ++v) {
-        if (!seen[v]) order.push_back(v);
-      }
-    }
     // Windows starting at 0, window / 2, ..., and one ending at the last view.
     std::vector<std::vector<int>> subsets;
     std::vector<std::string> labels;
@@ -309,8 +314,24 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
           if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
         }
         retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(num_views, edges));
-        const SelfCalibrationResult candidate = SelfCalibrate(projective, retry);
-        const int agreeing = num_agreeing(candidate, retry);
+        SelfCalibrationResult candidate = SelfCalibrate(projective, retry);
+        int agreeing = num_agreeing(candidate, retry);
+        // The upgrade anchored at view 0 (the paper's frame) or at the
+        // window's first view: on a reconstruction that drifts along a chain
+        // of views (e.g. COLMAP's sequential_matcher) only the latter makes
+        // the window's own views metric; the one more views agree with is
+        // kept (view 0 on a tie).
+        bool anchored_at_window = false;
+        if (candidate.success() && agreeing < num_views) {
+          retry.anchor_upgrade_at_calibration_view = true;
+          SelfCalibrationResult anchored = SelfCalibrate(projective, retry);
+          const int agreeing_anchored = num_agreeing(anchored, retry);
+          if (agreeing_anchored > agreeing) {
+            candidate = std::move(anchored);
+            agreeing = agreeing_anchored;
+            anchored_at_window = true;
+          }
+        }
         log << "window " << k + 1 << " (" << labels[k] << "): "
             << SelfCalibrationStatusToString(candidate.status);
         if (candidate.success()) {
@@ -318,7 +339,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
               << candidate.K(0, 2) << ", cy " << candidate.K(1, 2) << ", skew "
               << candidate.K(0, 1) << "; "
               << (agreeing < 0 ? std::string("implausible")
-                               : StrCat(agreeing, " of ", num_views, " views agree"));
+                               : StrCat(agreeing, " of ", num_views, " views agree"))
+              << (anchored_at_window ? " (upgrade anchored at the window)" : "");
         }
         log << "\n";
         nlohmann::json names = nlohmann::json::array();
@@ -327,7 +349,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                   {"status", SelfCalibrationStatusToString(candidate.status)},
                                   {"message", candidate.message},
                                   {"plausible", agreeing >= 0},
-                                  {"agreeing_views", std::max(agreeing, 0)}};
+                                  {"agreeing_views", std::max(agreeing, 0)},
+                                  {"upgrade_anchored_at_window", anchored_at_window}};
         if (candidate.success()) attempt["K"] = KToJson(candidate.K);
         attempts.push_back(attempt);
         if (agreeing > best_agreeing) {

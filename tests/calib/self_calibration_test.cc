@@ -199,8 +199,8 @@ TEST(SelfCalibration, CamerasOnlyInput) {
   EXPECT_NE(r.stages[0].message.find("no points"), std::string::npos);
 }
 
-// calibration_views: the upgrade is anchored at the subset, so that its
-// views decompose to K even when another view (here view 0, the frame's
+// calibration_views with anchor_upgrade_at_calibration_view: the upgrade is
+// anchored at the subset, so that its views decompose to K even when another view (here view 0, the frame's
 // reference, with its image warped by a homography: another camera) is
 // inconsistent with them, as in a drifting reconstruction; view 0 itself
 // then does not.
@@ -220,6 +220,7 @@ TEST(SelfCalibration, SubsetUpgradeIsAnchoredAtTheSubset) {
   so.calibration_views = {1, 2, 3, 4, 5, 6};
   for (int i = 1; i < 6; ++i) so.orientation_pairs.push_back({i, i + 1, false});
   so.start_plane = ps.plane_at_infinity;
+  so.anchor_upgrade_at_calibration_view = true;
   const SelfCalibrationResult r = SelfCalibrate(ps.reconstruction, so);
   ASSERT_TRUE(r.success()) << r.message;
   const Eigen::Matrix3d& K = ps.scene.K;
@@ -230,6 +231,14 @@ TEST(SelfCalibration, SubsetUpgradeIsAnchoredAtTheSubset) {
   }
   const Eigen::Matrix3d K0 = r.metric_decompositions[0].K / r.metric_decompositions[0].K(2, 2);
   EXPECT_GT((K0 - K).norm(), 1e-2 * K.norm()) << K0;
+  // Anchored at view 0 (the default), the same K, but the subset's views do
+  // not decompose to it.
+  so.anchor_upgrade_at_calibration_view = false;
+  const SelfCalibrationResult r0 = SelfCalibrate(ps.reconstruction, so);
+  ASSERT_TRUE(r0.success()) << r0.message;
+  EXPECT_LT((r0.K - K).norm(), 1e-6 * K.norm()) << r0.K;
+  const Eigen::Matrix3d K1 = r0.metric_decompositions[1].K / r0.metric_decompositions[1].K(2, 2);
+  EXPECT_GT((K1 - K).norm(), 1e-2 * K.norm()) << K1;
 }
 
 TEST(SelfCalibration, FailureStatuses) {
