@@ -257,20 +257,57 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   // homographies and the anchor of the upgrade, rather than the database's
   // first image (e.g. the end of a chain of sequentially matched images).
   sc.calibration_views = order;
-  SelfCalibrationResult calibration = SelfCalibrate(projective, sc);
-  PrintSelfCalibrationStages(calibration, log);
-  report["self_calibration"] = calibration_json(calibration);
-  // Retry on windows of the registration order (see SelfCalibratorOptions):
-  // each window's plane and DIAC upgrade every view, and the candidate whose K
-  // the most upgraded views agree with is kept.
+  // The number of upgraded views whose K_i agrees with K (-1: no K or an
+  // implausible one).
   auto num_agreeing = [&](const SelfCalibrationResult& c, const SelfCalibrationOptions& o) {
     if (!c.success() || !IsPlausibleK(c.K, o)) return -1;
     std::vector<Eigen::Matrix3d> view_K;
     for (const auto& d : c.metric_decompositions) view_K.push_back(d.K);
     return NumViewsAgreeingWithK(c.K, view_K, options.metric_registration);
   };
+  // Self-calibrates with the upgrade anchored at view 0 (the paper's frame)
+  // and, unless every view agrees, at the first calibration view: on a
+  // reconstruction that drifts along a chain of views (e.g. COLMAP's
+  // sequential_matcher) only the views near the anchor upgrade to K. Keeps
+  // the one more views agree with (view 0 on a tie).
+  struct Calibrated {
+    SelfCalibrationResult result;
+    int agreeing = -1;
+    bool anchored_at_calibration_view = false;
+  };
+  auto calibrate = [&](SelfCalibrationOptions o) {
+    Calibrated c;
+    o.anchor_upgrade_at_calibration_view = false;
+    c.result = SelfCalibrate(projective, o);
+    c.agreeing = num_agreeing(c.result, o);
+    if (c.result.success() && c.agreeing < num_views && o.calibration_views.size() > 0 &&
+        o.calibration_views[0] != 0) {
+      o.anchor_upgrade_at_calibration_view = true;
+      SelfCalibrationResult anchored = SelfCalibrate(projective, o);
+      const int agreeing = num_agreeing(anchored, o);
+      if (agreeing > c.agreeing) {
+        c.result = std::move(anchored);
+        c.agreeing = agreeing;
+        c.anchored_at_calibration_view = true;
+      }
+    }
+    return c;
+  };
+  Calibrated first = calibrate(sc);
+  SelfCalibrationResult calibration = std::move(first.result);
+  PrintSelfCalibrationStages(calibration, log);
+  if (first.anchored_at_calibration_view) {
+    log << "upgrade anchored at the first registered view (" << first.agreeing << " of "
+        << num_views << " views agree with K)\n";
+  }
+  report["self_calibration"] = calibration_json(calibration);
+  report["self_calibration_upgrade_anchored_at_first_registered_view"] =
+      first.anchored_at_calibration_view;
+  // Retry on windows of the registration order (see SelfCalibratorOptions):
+  // each window's plane and DIAC upgrade every view, and the candidate whose K
+  // the most upgraded views agree with is kept.
   const int window = std::min(options.retry_calibration_views, num_views);
-  int best_agreeing = num_agreeing(calibration, sc);
+  int best_agreeing = first.agreeing;
   const int min_agreeing =
       static_cast<int>(std::ceil(options.retry_min_agreeing_fraction * num_views));
   if (window >= 3 && window < num_views && best_agreeing < min_agreeing) {
@@ -314,24 +351,10 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
           if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
         }
         retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(num_views, edges));
-        SelfCalibrationResult candidate = SelfCalibrate(projective, retry);
-        int agreeing = num_agreeing(candidate, retry);
-        // The upgrade anchored at view 0 (the paper's frame) or at the
-        // window's first view: on a reconstruction that drifts along a chain
-        // of views (e.g. COLMAP's sequential_matcher) only the latter makes
-        // the window's own views metric; the one more views agree with is
-        // kept (view 0 on a tie).
-        bool anchored_at_window = false;
-        if (candidate.success() && agreeing < num_views) {
-          retry.anchor_upgrade_at_calibration_view = true;
-          SelfCalibrationResult anchored = SelfCalibrate(projective, retry);
-          const int agreeing_anchored = num_agreeing(anchored, retry);
-          if (agreeing_anchored > agreeing) {
-            candidate = std::move(anchored);
-            agreeing = agreeing_anchored;
-            anchored_at_window = true;
-          }
-        }
+        Calibrated calibrated = calibrate(retry);
+        SelfCalibrationResult& candidate = calibrated.result;
+        const int agreeing = calibrated.agreeing;
+        const bool anchored_at_window = calibrated.anchored_at_calibration_view;
         log << "window " << k + 1 << " (" << labels[k] << "): "
             << SelfCalibrationStatusToString(candidate.status);
         if (candidate.success()) {
