@@ -15,6 +15,16 @@
 namespace quarch {
 namespace {
 
+// The paper's protocol (synthetic_scene.h) with these sizes, noise and seed.
+SyntheticScene Scene(int views, int points, double noise, uint64_t seed) {
+  SyntheticSceneOptions so;
+  so.num_views = views;
+  so.num_points = points;
+  so.pixel_noise = noise;
+  so.seed = seed;
+  return GenerateSyntheticScene(so);
+}
+
 MetricCamera TrueCamera(MetricCameraModel model, const SyntheticScene& scene) {
   return MetricCameraFromK(model, scene.K, scene.width, scene.height);
 }
@@ -100,12 +110,7 @@ SyntheticScene OrbitScene(double wobble_deg) {
 TEST(IntrinsicsCovariance, MatchesCeresCovariance) {
   // The Schur reduction against Ceres' dense covariance of the whole problem,
   // for a two-focal model and a distortion model with held parameters.
-  SyntheticSceneOptions so;
-  so.num_views = 6;
-  so.num_points = 150;
-  so.pixel_noise = 0.5;
-  so.seed = 3;
-  const SyntheticScene scene = GenerateSyntheticScene(so);
+  const SyntheticScene scene = Scene(6, 150, 0.5, 3);
   MetricReconstruction r = test::TrueMetricReconstruction(scene);
   for (MetricCameraModel model : {MetricCameraModel::kPinhole, MetricCameraModel::kOpenCV}) {
     const MetricCamera camera = TrueCamera(model, scene);
@@ -129,11 +134,7 @@ TEST(IntrinsicsCovariance, MatchesCeresCovariance) {
 TEST(IntrinsicsCovariance, PredictsTheSpreadOfTheBundleAdjustment) {
   // Monte Carlo: the BA on independent noise draws; the spread of its focal
   // lengths and principal point matches the predicted standard deviations.
-  SyntheticSceneOptions so;
-  so.num_views = 8;
-  so.num_points = 300;
-  so.seed = 11;
-  const SyntheticScene scene = GenerateSyntheticScene(so);
+  const SyntheticScene scene = Scene(8, 300, 0.0, 11);  // noise added per trial
   const double sigma = 0.5;
   const int trials = 40;
   std::vector<Eigen::Vector4d> estimates;
@@ -196,12 +197,7 @@ TEST(IntrinsicsCovariance, PlanarMotionIsUndetermined) {
 }
 
 TEST(IntrinsicsCovariance, GaugeAndViewOrderDoNotMatter) {
-  SyntheticSceneOptions so;
-  so.num_views = 7;
-  so.num_points = 200;
-  so.pixel_noise = 0.3;
-  so.seed = 8;
-  const SyntheticScene scene = GenerateSyntheticScene(so);
+  const SyntheticScene scene = Scene(7, 200, 0.3, 8);
   MetricReconstruction r = test::TrueMetricReconstruction(scene);
   const MetricCamera camera = TrueCamera(MetricCameraModel::kPinhole, scene);
   const IntrinsicsCovariance a = EstimateIntrinsicsCovariance(r, camera, {});
@@ -225,10 +221,7 @@ TEST(IntrinsicsCovariance, GaugeAndViewOrderDoNotMatter) {
 }
 
 TEST(IntrinsicsCovariance, RefusesTooFewViews) {
-  SyntheticSceneOptions so;
-  so.num_views = 3;
-  so.num_points = 50;
-  const SyntheticScene scene = GenerateSyntheticScene(so);
+  const SyntheticScene scene = Scene(3, 50, 0.0, 0);
   MetricReconstruction r = test::TrueMetricReconstruction(scene);
   // Keep only the observations of view 0.
   std::vector<ProjectiveObservation> kept;
