@@ -179,6 +179,7 @@ int Run(int argc, char** argv) {
                   << ", \"min_lmi_eigenvalue\": " << Num(r.min_lmi_eigenvalue_final)
                   << ", \"reference_min_lmi_eigenvalue\": "
                   << Num(ref.success() ? ref.min_lmi_eigenvalue_final : NAN)
+                  << ", \"diac_null_space_ratio\": " << Num(r.diac_null_space_ratio)
                   << ", \"status\": \"" << SelfCalibrationStatusToString(r.status) << "\""
                   << ", \"time_s\": " << s.seconds << "}";
         }
