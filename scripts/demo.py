@@ -118,6 +118,10 @@ def main():
         df = 100 * max(abs(fx - truth[0]) / truth[0], abs(fy - truth[1]) / truth[1])
         duv = 100 * max(abs(cx - truth[2]), abs(cy - truth[3])) / width
         print(f"{name:>24} {fx:9.2f} {fy:9.2f} {cx:9.2f} {cy:9.2f} {sk:7.2f}   {df:7.3f} {duv:7.3f}")
+    sd = report.get("intrinsics_uncertainty", {}).get("stddev", {})
+    if all(isinstance(sd.get(k), (int, float)) for k in ("fx", "fy", "cx", "cy")):
+        print(f"{'standard deviation':>24} {sd['fx']:9.2f} {sd['fy']:9.2f} {sd['cx']:9.2f} "
+              f"{sd['cy']:9.2f}  (first order, from the metric BA)")
     print()
     print("df %: the larger focal error relative to the true focal; duv %w: the larger")
     print("principal-point error relative to the image width.")

@@ -651,6 +651,16 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       << K0(0, 1) << "\n";
   log << "after metric BA  " << std::setw(9) << K1(0, 0) << " " << std::setw(9) << K1(1, 1) << " "
       << std::setw(9) << K1(0, 2) << " " << std::setw(9) << K1(1, 2) << "         -\n";
+  if (cov.success) {
+    // One standard deviation of the final camera (first order, from the BA).
+    const MetricCameraModel mm = result.camera.model;
+    const std::vector<int> f = MetricCameraModelFocalIdxs(mm);
+    const std::vector<int> pp = MetricCameraModelPrincipalPointIdxs(mm);
+    const double sfx = cov.stddev[f[0]], sfy = cov.stddev[f.size() > 1 ? f[1] : f[0]];
+    log << "standard dev.    " << std::setw(9) << sfx << " " << std::setw(9) << sfy << " "
+        << std::setw(9) << cov.stddev[pp[0]] << " " << std::setw(9) << cov.stddev[pp[1]]
+        << "         -\n";
+  }
   log << "views " << model.images.size() << " of " << input.images.size() << ", points "
       << model.points3D.size() << ", reprojection RMS " << std::setprecision(3)
       << ba_summary.final_rms_px << " px, " << std::setprecision(1) << total.ElapsedSeconds()
