@@ -80,24 +80,12 @@ IntrinsicsCovariance EstimateIntrinsicsCovariance(const MetricReconstruction& r,
 
   // The gauge of MetricBundleAdjust: the first view with observations held,
   // one translation coordinate of the view farthest from it held.
-  int ref = -1, sv = -1, sc = -1;
-  for (int i = 0; i < m && ref < 0; ++i) {
-    if (view_count[i] > 0) ref = i;
-  }
-  double best = -1.0;
-  for (int i = 0; i < m && ref >= 0; ++i) {
-    if (i == ref || view_count[i] == 0) continue;
-    const double d = (r.views[i].Center() - r.views[ref].Center()).norm();
-    if (d > best) {
-      best = d;
-      sv = i;
-    }
-  }
-  if (ref < 0 || sv < 0) {
+  MetricGauge gauge;
+  if (!ChooseMetricGauge(r, view_count, &gauge)) {
     out.message = "fewer than 2 views with observations";
     return out;
   }
-  (r.views[sv].R * (r.views[ref].Center() - r.views[sv].Center())).cwiseAbs().maxCoeff(&sc);
+  const int ref = gauge.reference_view, sv = gauge.scale_view, sc = gauge.scale_coordinate;
   // Pose columns: 6 per view (rotation tangent, translation), -1 where held.
   std::vector<std::array<int, 6>> pose_col(m);
   int Np = 0;

@@ -295,6 +295,33 @@ std::vector<double> MetricReprojectionErrors(const MetricReconstruction& r,
 // ---------------------------------------------------------------------------
 // Options and summary.
 
+bool ChooseMetricGauge(const MetricReconstruction& r, const std::vector<int>& view_count,
+                       MetricGauge* gauge) {
+  THROW_CHECK(gauge != nullptr);
+  THROW_CHECK_EQ(static_cast<int>(view_count.size()), r.num_views());
+  *gauge = MetricGauge();
+  int ref = -1, sv = -1;
+  for (int i = 0; i < r.num_views() && ref < 0; ++i) {
+    if (view_count[i] > 0) ref = i;
+  }
+  if (ref < 0) return false;
+  const Eigen::Vector3d c_ref = r.views[ref].Center();
+  double best = -1.0;
+  for (int i = 0; i < r.num_views(); ++i) {
+    if (i == ref || view_count[i] == 0) continue;
+    const double d = (r.views[i].Center() - c_ref).norm();
+    if (d > best) {
+      best = d;
+      sv = i;
+    }
+  }
+  if (sv < 0) return false;
+  gauge->reference_view = ref;
+  gauge->scale_view = sv;
+  (r.views[sv].R * (c_ref - r.views[sv].Center())).cwiseAbs().maxCoeff(&gauge->scale_coordinate);
+  return true;
+}
+
 std::vector<int> MetricBundleAdjustmentHeldParams(const MetricBundleAdjustmentOptions& options,
                                                   MetricCameraModel model) {
   std::vector<int> held;
@@ -457,28 +484,13 @@ PassResult RunPass(const MetricBundleAdjustmentOptions& options, bool robust,
 
   // Gauge (see the header): reference pose constant, one tvec coordinate of the
   // view farthest from it constant.
-  for (int i = 0; i < m; ++i) {
-    if (view_count[i] > 0) {
-      result.reference_view = i;
-      break;
-    }
-  }
-  THROW_CHECK_GE(result.reference_view, 0);
+  MetricGauge gauge;
+  THROW_CHECK(ChooseMetricGauge(*r, view_count, &gauge));
+  result.reference_view = gauge.reference_view;
+  result.scale_view = gauge.scale_view;
+  result.scale_coordinate = gauge.scale_coordinate;
   const int ref = result.reference_view;
-  const Eigen::Vector3d c_ref = r->views[ref].Center();
-  double best = -1.0;
-  for (int i = 0; i < m; ++i) {
-    if (i == ref || view_count[i] == 0) continue;
-    const double d = (r->views[i].Center() - c_ref).norm();
-    if (d > best) {
-      best = d;
-      result.scale_view = i;
-    }
-  }
-  THROW_CHECK_GE(result.scale_view, 0);
   const int sv = result.scale_view;
-  const Eigen::Vector3d baseline = r->views[sv].R * (c_ref - r->views[sv].Center());
-  baseline.cwiseAbs().maxCoeff(&result.scale_coordinate);
 
   ceres::ParameterBlockOrdering* ordering = new ceres::ParameterBlockOrdering;
   for (int j = 0; j < n; ++j) {

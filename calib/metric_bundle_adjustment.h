@@ -304,6 +304,19 @@ struct MetricBundleAdjustmentOptions {
   bool Check() const;
 };
 
+// The BA's gauge (see the header's "Gauge"): the reference view (the first
+// with view_count > 0, its pose held), the scale view (the one with
+// view_count > 0 whose centre is farthest from the reference's) and the
+// coordinate of the scale view's translation held (the largest of the
+// baseline in its frame). False (outputs -1) with fewer than 2 such views.
+struct MetricGauge {
+  int reference_view = -1;
+  int scale_view = -1;
+  int scale_coordinate = -1;
+};
+bool ChooseMetricGauge(const MetricReconstruction& reconstruction,
+                       const std::vector<int>& view_count, MetricGauge* gauge);
+
 // The indices into the params of `model` that the BA holds constant under
 // `options` (refine_* flags, fixed_distortion_params), sorted.
 std::vector<int> MetricBundleAdjustmentHeldParams(const MetricBundleAdjustmentOptions& options,
