@@ -23,6 +23,7 @@
 #include <Eigen/SVD>
 
 #include "calib/sdp/sdp_ipm.h"
+#include "calib/sdp/small_eigen.h"
 #include "calib/util/check.h"
 
 namespace quarch {
@@ -105,6 +106,11 @@ struct BlockStateT {
 // of 3x3 to 6x6).
 template <typename Mat>
 double SmallestEigenvalue(const Mat& E) {
+  constexpr int N = Mat::RowsAtCompileTime;
+  if constexpr (N >= 3 && N <= 8) {
+    Eigen::Matrix<double, N, 1> ev;
+    if (SymmetricEigenFixed<N>(E, &ev, nullptr)) return ev(0);
+  }
   Eigen::SelfAdjointEigenSolver<Mat> es(E, Eigen::EigenvaluesOnly);
   return es.eigenvalues()(0);
 }
@@ -184,23 +190,29 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   const Mat P = Lz.transpose() * Ls;
   {
     // P'P = V diag(ev) V', ev ascending: closed form for 2x2 blocks (the
-    // QUARCH LMIs), Eigen's symmetric eigensolver otherwise.
+    // QUARCH LMIs), SymmetricEigenFixed for 3x3 .. 8x8 (small_eigen.h),
+    // Eigen's symmetric eigensolver otherwise.
+    constexpr int N = Mat::RowsAtCompileTime;
     const Mat PtP = P.transpose() * P;
     Mat V;
-    Eigen::Matrix<double, Mat::RowsAtCompileTime, 1> ev;
+    Eigen::Matrix<double, N, 1> ev;
     bool ok = true;
-    if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
+    if constexpr (N == 2 && Mat::ColsAtCompileTime == 2) {
       Eigen::Vector2d ev2;
       Eigen::Matrix2d V2;
       SymmetricEigen2(PtP, &ev2, &V2);
       ev = ev2;
       V = V2;
     } else {
-      Eigen::SelfAdjointEigenSolver<Mat> es(PtP);
-      ok = es.info() == Eigen::Success;
-      if (ok) {
-        ev = es.eigenvalues();
-        V = es.eigenvectors();
+      bool done = false;
+      if constexpr (N >= 3 && N <= 8) done = SymmetricEigenFixed<N>(PtP, &ev, &V);
+      if (!done) {
+        Eigen::SelfAdjointEigenSolver<Mat> es(PtP);
+        ok = es.info() == Eigen::Success;
+        if (ok) {
+          ev = es.eigenvalues();
+          V = es.eigenvectors();
+        }
       }
     }
     if (ok) {
