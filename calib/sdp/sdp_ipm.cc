@@ -408,11 +408,12 @@ class Ipm {
   VectorXd dsl_, dzl_, dsla_, dzla_, dcomp_lp_;
   VectorXd rx_;
   double rt_ = 0.0;
-  MatrixXd S_;  // A~ stacked (see FactorSchur)
+  MatrixXd S_;  // A~ stacked (see FactorSchur; built on the QR path only)
   Eigen::HouseholderQR<MatrixXd> qr_;
   int rows_ = 0;  // rows of A~ in S_ (without the regularisation rows)
   MatrixXd R_;    // R'R = M = A~'A~ (+ tiny regularisation)
-  MatrixXd M_;    // M (lower triangle), for the Cholesky path
+  MatrixXd M_;    // M (lower triangle, unregularised)
+  bool use_qr_ = false;  // R_ from the QR of S_ (M ill conditioned)
   Eigen::LLT<MatrixXd> llt_;
   VectorXd x2_;
   double t2_ = 0.0;  // c'x2 + h~'z2
@@ -455,15 +456,10 @@ void Ipm<BMat, BVec>::ComputeResiduals() {
 
 template <typename BMat, typename BVec>
 bool Ipm<BMat, BVec>::FactorSchur() {
-  // The scaled constraint matrix A~, one row per upper-triangular entry of
-  // each block (off-diagonal entries weighted by sqrt 2, so that row inner
-  // products give traces: M = A~'A~), then the LP rows, then m rows for a
-  // tiny Tikhonov term.
-  int rows = P_.num_lp() + m_;
-  for (const BlockState& st : B_) rows += st.n * (st.n + 1) / 2;
-  S_.setZero(rows, m_);
-  int row = 0;
-  const double sqrt2 = std::sqrt(2.0);
+  // The Schur complement M = A~'A~ of the scaled constraint matrices,
+  // M_ij = sum_k <Q C_ki Q', Q C_kj Q'> + (LP rows), accumulated block by
+  // block over the pairs of variables each block uses (the Frobenius inner
+  // products of the fixed-size scaled matrices).
   for (size_t k = 0; k < B_.size(); ++k) {
     const ConeBlock& b = P_.blocks[k];
     BlockState& st = B_[k];
@@ -472,6 +468,69 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     Congruence(st.Q, st.h, &st.ht);
     // Q rz Q' (the residual is fixed for both Newton solves of the iteration).
     Congruence(st.Q, st.rz, &st.rzt);
+  }
+  if (P_.num_lp() > 0) {
+    const VectorXd q = rl_.cwiseInverse();
+    Atl_ = q.asDiagonal() * P_.A_lp;
+    htl_ = q.cwiseProduct(P_.h_lp);
+  }
+  if (m_ == 0) return true;
+  M_.setZero(m_, m_);
+  for (size_t k = 0; k < B_.size(); ++k) {
+    const ConeBlock& b = P_.blocks[k];
+    const BlockState& st = B_[k];
+    const int nv = static_cast<int>(b.vars.size());
+    DispatchSize(st.n, [&](auto nc) {
+      constexpr int N = decltype(nc)::value;
+      for (int i = 0; i < nv; ++i) {
+        const auto Ai = CMp<N>(st.At[i]);
+        for (int j = 0; j <= i; ++j) {
+          const double v = Ai.cwiseProduct(CMp<N>(st.At[j])).sum();
+          const int a = b.vars[i], c = b.vars[j];
+          if (a >= c) {
+            M_(a, c) += v;
+          } else {
+            M_(c, a) += v;
+          }
+        }
+      }
+    });
+  }
+  if (P_.num_lp() > 0) M_.template selfadjointView<Eigen::Lower>().rankUpdate(Atl_.transpose());
+  // Its Cholesky factor R'R = M + reg I (a tiny Tikhonov term keeps R
+  // invertible) when M is well conditioned: the factor's diagonal spreads by
+  // less than kCholeskyMinDiagonalRatio (cond(M) < ~1e8); the refinement step
+  // in SolveSchur then recovers what forming M loses. Otherwise (e.g. near
+  // the optimum of the LM step (22)) M is not factored directly: a QR
+  // factorisation of the stacked scaled constraint matrix A~ (one row per
+  // upper-triangular entry of each block, off-diagonal entries weighted by
+  // sqrt 2 so that row inner products give traces, then the LP rows and m
+  // rows for the Tikhonov term) yields R with R'R = M + reg I and
+  // cond(R) = sqrt(cond(M)), which keeps the dual residual from stagnating on
+  // badly conditioned problems.
+  const double reg = 1e-14 * std::max(1.0, M_.diagonal().maxCoeff());
+  constexpr double kCholeskyMinDiagonalRatio = 1e-4;
+  M_.diagonal().array() += reg;
+  llt_.compute(M_);
+  M_.diagonal().array() -= reg;  // M_ is the unregularised M again (refinement)
+  use_qr_ = false;
+  if (llt_.info() == Eigen::Success) {
+    const auto d = llt_.matrixLLT().diagonal();
+    if (d.allFinite() && d.minCoeff() > kCholeskyMinDiagonalRatio * d.maxCoeff()) {
+      R_ = llt_.matrixU();
+      return true;
+    }
+  }
+  use_qr_ = true;
+  int rows = P_.num_lp() + m_;
+  for (const BlockState& st : B_) rows += st.n * (st.n + 1) / 2;
+  S_.setZero(rows, m_);
+  int row = 0;
+  const double sqrt2 = std::sqrt(2.0);
+  for (size_t k = 0; k < B_.size(); ++k) {
+    const ConeBlock& b = P_.blocks[k];
+    const BlockState& st = B_[k];
+    const int nv = static_cast<int>(b.vars.size());
     for (int r = 0; r < st.n; ++r) {
       for (int c = r; c < st.n; ++c, ++row) {
         const double w = r == c ? 1.0 : sqrt2;
@@ -480,38 +539,10 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     }
   }
   if (P_.num_lp() > 0) {
-    const VectorXd q = rl_.cwiseInverse();
-    Atl_ = q.asDiagonal() * P_.A_lp;
-    htl_ = q.cwiseProduct(P_.h_lp);
     S_.middleRows(row, P_.num_lp()) = Atl_;
     row += P_.num_lp();
   }
-  if (m_ == 0) return true;
   rows_ = row;
-  // When M = A~'A~ is ill conditioned it is not factored directly: a QR
-  // factorisation of the stacked scaled constraint matrix A~ (symmetric
-  // entries weighted so that the row inner products give traces) yields R
-  // with R'R = M and cond(R) = sqrt(cond(M)), which keeps the dual residual
-  // from stagnating on badly conditioned problems (e.g. the LM step (22)).
-  // A tiny Tikhonov term keeps R invertible.
-  const double reg = 1e-14 * std::max(1.0, S_.topRows(row).colwise().squaredNorm().maxCoeff());
-  // When M is well conditioned, forming it (a rank update, ~1/4 of the QR's
-  // flops) and its Cholesky factor R'R = M + reg I lose nothing that the
-  // refinement step in SolveSchur does not recover: the QR is needed only
-  // when the factor's diagonal spreads by more than kCholeskyMinDiagonalRatio
-  // (cond(M) >= 1e8), e.g. near the optimum of the LM step (22).
-  constexpr double kCholeskyMinDiagonalRatio = 1e-4;
-  M_.setZero(m_, m_);
-  M_.selfadjointView<Eigen::Lower>().rankUpdate(S_.topRows(row).transpose());
-  M_.diagonal().array() += reg;
-  llt_.compute(M_);
-  if (llt_.info() == Eigen::Success) {
-    const auto d = llt_.matrixLLT().diagonal();
-    if (d.allFinite() && d.minCoeff() > kCholeskyMinDiagonalRatio * d.maxCoeff()) {
-      R_ = llt_.matrixU();
-      return true;
-    }
-  }
   S_.bottomRows(m_) = std::sqrt(reg) * MatrixXd::Identity(m_, m_);
   qr_.compute(S_);
   R_ = qr_.matrixQR().topRows(m_).triangularView<Eigen::Upper>();
@@ -534,12 +565,18 @@ void Ipm<BMat, BVec>::SolveSchur(const VectorXd& b, VectorXd* x) {
   };
   *x = b;
   solve(x);
-  // One step of iterative refinement against the unregularised M = A~'A~,
-  // its residual from two products with A~ (cheaper than forming M).
-  const auto A = S_.topRows(rows_);
-  schur_ax_.noalias() = A * *x;
+  // One step of iterative refinement against the unregularised M = A~'A~:
+  // its residual from M itself when it was factored directly, from two
+  // products with A~ on the QR path (M is ill conditioned there, and forming
+  // it would lose what the QR keeps).
   schur_r_ = b;
-  schur_r_.noalias() -= A.transpose() * schur_ax_;
+  if (use_qr_) {
+    const auto A = S_.topRows(rows_);
+    schur_ax_.noalias() = A * *x;
+    schur_r_.noalias() -= A.transpose() * schur_ax_;
+  } else {
+    schur_r_.noalias() -= M_.template selfadjointView<Eigen::Lower>() * *x;
+  }
   solve(&schur_r_);
   *x += schur_r_;
 }
