@@ -182,8 +182,12 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
   if (result.status == QuarchPlaneStatus::kSolverFailure) {
     // Without a strictly feasible plane, log det Z is -inf on the whole
     // feasible set and the solver cannot converge: tell the two apart.
+    // The LMIs are linear in the plane, so a strictly feasible plane exists
+    // exactly when one exists in the box of (19) (scale it down), and without
+    // the box the question is homogeneous, which IsStrictlyFeasible answers on
+    // a normalised slice when the plain margin problem is degenerate (no
+    // strictly feasible plane: every LMI vanishes at the optimum Pi = 0).
     SdpModel feasibility(4);
-    for (int k = 0; k < 4; ++k) feasibility.AddBounds(k, -1.0, 1.0);
     for (const auto& lmi : QuarchLmis(P, pairs)) feasibility.AddLmi(LmiMatrix(lmi));
     FeasibilityOptions fo;
     fo.sdp = options.sdp;

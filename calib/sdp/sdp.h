@@ -303,7 +303,11 @@ struct FeasibilityOptions {
   // normalised margin min_k lambda_min(F_k(x)) / s_k > margin_tolerance;
   // kNotStrictlyFeasible when the margin problem is solved to optimality with
   // t* <= margin_tolerance (its duals are then the certificate); otherwise
-  // kUndetermined.
+  // kUndetermined. A homogeneous model (no constant terms, no equalities)
+  // whose margin problem is undetermined is asked again on the slice
+  // sum_k tr F_k(x) / s_k + sum_l (a_l'x + b_l) / s_l = 1 (the margin problem
+  // is degenerate at x = 0 when no x is strictly feasible; see
+  // IsStrictlyFeasible).
   double margin_tolerance = 1e-7;
   // Normalise each constraint by its largest absolute coefficient.
   bool normalize = true;

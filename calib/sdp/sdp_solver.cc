@@ -402,6 +402,23 @@ AffineMatrix ScaledIdentity(int n, const AffineExpr& t) {
   return I;
 }
 
+// No constant term in any LMI or inequality, and no equality.
+bool IsHomogeneous(const SdpModel& model) {
+  if (model.num_equalities() > 0) return false;
+  for (int k = 0; k < model.num_lmis(); ++k) {
+    const AffineMatrix& F = model.lmi(k);
+    for (int i = 0; i < F.rows(); ++i) {
+      for (int j = 0; j < F.rows(); ++j) {
+        if (F(i, j).constant() != 0.0) return false;
+      }
+    }
+  }
+  for (int l = 0; l < model.num_inequalities(); ++l) {
+    if (model.inequality(l).constant() != 0.0) return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 SdpModel MarginModel(const SdpModel& model, const FeasibilityOptions& options) {
@@ -480,6 +497,65 @@ FeasibilityResult IsStrictlyFeasible(const SdpModel& model, const FeasibilityOpt
   result.status = FeasibilityStatus::kUndetermined;
   result.message = StrCat("undetermined: solver status '", SdpStatusToString(r.status), "' (",
                           r.message, "), margin ", result.margin, ", witness margin ", wmargin);
+  if (IsHomogeneous(model)) {
+    // Every constraint is linear in x (no constant term, no equality), e.g.
+    // the QUARCH LMIs (11) / (15) in the plane: at x = 0 every constraint is
+    // 0, so the margin is always >= 0, and when no x is strictly feasible its
+    // maximum 0 is attained there, where every block of the margin problem
+    // vanishes at once (no strictly complementary solution): the interior
+    // point method then stalls or runs to the iteration limit (a 150-view
+    // sequence's 298 QUARCH LMIs: margin -3.6e-11, 'no further progress').
+    // Strict feasibility of a homogeneous system is invariant to scaling x,
+    // so the question is asked again on the normalised slice
+    //   sum_k tr F_k(x) / s_k + sum_l (a_l'x) / s_l = 1,
+    // which contains a positive multiple of every strictly feasible x and
+    // excludes x = 0. Its maximal margin is > 0 exactly when the system is
+    // strictly feasible; when the slice is empty (the sum vanishes
+    // identically) no x is. The margin reported for "not strictly feasible"
+    // is the one of the problem as posed, 0 (at x = 0).
+    SdpModel slice = MarginModel(model, options);
+    AffineExpr sum;
+    for (int k = 0; k < model.num_lmis(); ++k) {
+      const AffineMatrix& F = model.lmi(k);
+      for (int i = 0; i < F.rows(); ++i) sum += (1.0 / lmi_scale[k]) * F(i, i);
+    }
+    for (int l = 0; l < model.num_inequalities(); ++l) {
+      sum += (1.0 / ineq_scale[l]) * model.inequality(l);
+    }
+    slice.AddEquality(sum - 1.0);
+    const SdpResult rs = SolveSdp(slice, options.sdp);
+    const VectorXd xs = rs.x.size() == n + 1 ? VectorXd(rs.x.head(n)) : VectorXd::Zero(n);
+    double smargin = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < model.num_lmis(); ++k) {
+      smargin = std::min(smargin, MinEigenvalue(model.EvaluateLmi(k, xs)) / lmi_scale[k]);
+    }
+    for (int l = 0; l < model.num_inequalities(); ++l) {
+      smargin = std::min(smargin, model.EvaluateInequality(l, xs) / ineq_scale[l]);
+    }
+    if (rs.usable() && smargin > options.margin_tolerance) {
+      result.status = FeasibilityStatus::kStrictlyFeasible;
+      result.x = xs;
+      result.margin = smargin;
+      result.sdp = rs;
+      result.message = StrCat("strictly feasible: witness margin ", smargin,
+                              " (homogeneous constraints, normalised slice)");
+    } else if ((rs.status == SdpStatus::kSolved && rs.x(n) <= options.margin_tolerance) ||
+               rs.status == SdpStatus::kPrimalInfeasible) {
+      result.status = FeasibilityStatus::kNotStrictlyFeasible;
+      result.x = VectorXd::Zero(n);
+      result.margin = 0.0;
+      result.sdp = rs;
+      result.message =
+          rs.status == SdpStatus::kPrimalInfeasible
+              ? StrCat("not strictly feasible: homogeneous constraints whose normalised traces "
+                       "sum to zero (", rs.message, ")")
+              : StrCat("not strictly feasible: homogeneous constraints, optimal margin ",
+                       rs.x(n), " <= ", options.margin_tolerance, " on the normalised slice");
+    } else {
+      result.message += StrCat("; on the normalised slice (homogeneous constraints): '",
+                               SdpStatusToString(rs.status), "' (", rs.message, ")");
+    }
+  }
   return result;
 }
 

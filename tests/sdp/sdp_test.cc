@@ -2,6 +2,7 @@
 // unbounded problems, bad scaling, equalities, log-det, strict feasibility and
 // GEV. Every solution is re-verified from the model (tests/sdp/sdp_check.h).
 #include <cmath>
+#include <fstream>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -283,6 +284,98 @@ TEST(IsStrictlyFeasible, Cases) {
   const SdpResult& s = fb.sdp;
   ASSERT_EQ(s.lmi_duals.size(), 1u);
   EXPECT_GE(MinEig(s.lmi_duals[0]), -1e-9);
+}
+
+// Homogeneous systems (every constraint linear in x, like the QUARCH LMIs in
+// the plane): the margin is 0 at x = 0, where every block vanishes when no x
+// is strictly feasible.
+TEST(IsStrictlyFeasible, HomogeneousSystems) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g;
+  auto random_lmi = [&](int vars, const Eigen::VectorXd* at, const Eigen::Matrix2d* value) {
+    AffineMatrix F(2);
+    std::vector<Eigen::Vector3d> coef(vars);  // (a, b, c) of [a b; b c] per variable
+    for (auto& c : coef) c = Eigen::Vector3d(g(rng), g(rng), g(rng));
+    if (at) {
+      // Make F(at) = value: solve for the last variable's coefficients.
+      Eigen::Vector3d rest = Eigen::Vector3d::Zero();
+      for (int i = 0; i + 1 < vars; ++i) rest += (*at)(i) * coef[i];
+      const Eigen::Vector3d target((*value)(0, 0), (*value)(0, 1), (*value)(1, 1));
+      coef[vars - 1] = (target - rest) / (*at)(vars - 1);
+    }
+    Eigen::VectorXd a(vars), b(vars), c(vars);
+    for (int i = 0; i < vars; ++i) {
+      a(i) = coef[i](0);
+      b(i) = coef[i](1);
+      c(i) = coef[i](2);
+    }
+    return Mat2(AffineExpr::Dot(a), AffineExpr::Dot(b), AffineExpr::Dot(c));
+  };
+  for (int trial = 0; trial < 5; ++trial) {
+    // 300 LMIs in 4 variables, all strictly satisfied at a random x*.
+    Eigen::VectorXd xs(4);
+    for (int i = 0; i < 4; ++i) xs(i) = 0.5 + std::abs(g(rng));
+    SdpModel feasible(4);
+    for (int k = 0; k < 300; ++k) {
+      Eigen::Matrix2d L;
+      L << g(rng), g(rng), 0, g(rng);
+      L(1, 0) = 0;
+      const Eigen::Matrix2d M = L * L.transpose() + 0.1 * Eigen::Matrix2d::Identity();
+      feasible.AddLmi(random_lmi(4, &xs, &M));
+    }
+    const FeasibilityResult ff = IsStrictlyFeasible(feasible);
+    EXPECT_EQ(ff.status, FeasibilityStatus::kStrictlyFeasible) << ff.message;
+    double margin = 1e300;
+    for (int k = 0; k < feasible.num_lmis(); ++k) margin = std::min(margin, MinEig(feasible.EvaluateLmi(k, ff.x)));
+    EXPECT_GT(margin, 0.0);
+    // The same with diag(x_i, -x_i) for every i: only x = 0 satisfies them,
+    // and the 300 random LMIs vanish there too.
+    SdpModel infeasible = feasible;
+    for (int i = 0; i < 4; ++i) {
+      infeasible.AddLmi(Mat2(AffineExpr::Var(i), 0.0, -AffineExpr::Var(i)));
+    }
+    const FeasibilityResult fi = IsStrictlyFeasible(infeasible);
+    EXPECT_EQ(fi.status, FeasibilityStatus::kNotStrictlyFeasible) << fi.message;
+    EXPECT_NEAR(fi.margin, 0.0, 1e-7);
+    // Without the random LMIs the normalised traces sum to zero identically.
+    SdpModel diag(4);
+    for (int i = 0; i < 4; ++i) diag.AddLmi(Mat2(AffineExpr::Var(i), 0.0, -AffineExpr::Var(i)));
+    const FeasibilityResult fd = IsStrictlyFeasible(diag);
+    EXPECT_EQ(fd.status, FeasibilityStatus::kNotStrictlyFeasible) << fd.message;
+  }
+}
+
+// A real instance: the 298 QUARCH LMIs (11) of a 150-view sequence whose
+// projective reconstruction drifted (scripts/render_demo_scene.py
+// --num_views 150 --azimuth_sweep 340 --seed 11, colmap sequential_matcher
+// with overlap 5, quarch projective_reconstructor; the coefficients of the
+// LMIs in the plane from SolveQuarchLogDetSdp's model, one line per LMI:
+// a(0..3) b(0..3) c(0..3) of [a'Pi b'Pi; b'Pi c'Pi]). No plane satisfies
+// them strictly (beyond the margin tolerance); the plain margin problem stalls at margin ~ -4e-11 ('no
+// further progress': every block vanishes at Pi = 0), the normalised slice
+// decides.
+TEST(IsStrictlyFeasible, DegenerateQuarchInstanceIsDecided) {
+  std::ifstream in(std::string(QUARCH_SOURCE_DIR) + "/tests/sdp/data/quarch_lmis_150_views.txt");
+  ASSERT_TRUE(in.good());
+  int num_lmis = 0, num_vars = 0;
+  in >> num_lmis >> num_vars;
+  ASSERT_EQ(num_vars, 4);
+  SdpModel model(4);
+  for (int k = 0; k < num_lmis; ++k) {
+    Eigen::VectorXd a(4), b(4), c(4);
+    for (Eigen::VectorXd* v : {&a, &b, &c})
+      for (int i = 0; i < 4; ++i) in >> (*v)(i);
+    ASSERT_TRUE(in.good());
+    model.AddLmi(Mat2(AffineExpr::Dot(a), AffineExpr::Dot(b), AffineExpr::Dot(c)));
+  }
+  const FeasibilityResult f = IsStrictlyFeasible(model);
+  EXPECT_EQ(f.status, FeasibilityStatus::kNotStrictlyFeasible) << f.message;
+  EXPECT_NE(f.message.find("normalised slice"), std::string::npos) << f.message;
+  // The slice's optimum (-5.5e-9 here: the 150 views' QUARCH set is all
+  // but empty) is below the margin tolerance and its duals are feasible.
+  ASSERT_EQ(f.sdp.status, SdpStatus::kSolved);
+  EXPECT_LE(f.sdp.x(4), FeasibilityOptions().margin_tolerance);
+  for (const Eigen::MatrixXd& Z : f.sdp.lmi_duals) EXPECT_GE(MinEig(Z), -1e-9);
 }
 
 TEST(Gev, ClosedForm) {
