@@ -460,14 +460,19 @@ FeasibilityResult IsStrictlyFeasible(const SdpModel& model, const FeasibilityOpt
   result.x = r.x.size() == n + 1 ? VectorXd(r.x.head(n)) : VectorXd::Zero(n);
   result.margin = r.x.size() == n + 1 ? r.x(n) : 0.0;
 
-  // Verify the witness independently of the solver.
-  double wmargin = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < model.num_lmis(); ++k) {
-    wmargin = std::min(wmargin, MinEigenvalue(model.EvaluateLmi(k, result.x)) / lmi_scale[k]);
-  }
-  for (int l = 0; l < model.num_inequalities(); ++l) {
-    wmargin = std::min(wmargin, model.EvaluateInequality(l, result.x) / ineq_scale[l]);
-  }
+  // Verify the witness independently of the solver: its normalised margin,
+  // by eigenvalues.
+  auto witness_margin = [&](const VectorXd& x) {
+    double margin = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < model.num_lmis(); ++k) {
+      margin = std::min(margin, MinEigenvalue(model.EvaluateLmi(k, x)) / lmi_scale[k]);
+    }
+    for (int l = 0; l < model.num_inequalities(); ++l) {
+      margin = std::min(margin, model.EvaluateInequality(l, x) / ineq_scale[l]);
+    }
+    return margin;
+  };
+  const double wmargin = witness_margin(result.x);
   double eq_res = 0.0;
   for (int j = 0; j < model.num_equalities(); ++j) {
     eq_res = std::max(eq_res, std::abs(model.EvaluateEquality(j, result.x)));
@@ -525,13 +530,7 @@ FeasibilityResult IsStrictlyFeasible(const SdpModel& model, const FeasibilityOpt
     slice.AddEquality(sum - 1.0);
     const SdpResult rs = SolveSdp(slice, options.sdp);
     const VectorXd xs = rs.x.size() == n + 1 ? VectorXd(rs.x.head(n)) : VectorXd::Zero(n);
-    double smargin = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < model.num_lmis(); ++k) {
-      smargin = std::min(smargin, MinEigenvalue(model.EvaluateLmi(k, xs)) / lmi_scale[k]);
-    }
-    for (int l = 0; l < model.num_inequalities(); ++l) {
-      smargin = std::min(smargin, model.EvaluateInequality(l, xs) / ineq_scale[l]);
-    }
+    const double smargin = witness_margin(xs);
     if (rs.usable() && smargin > options.margin_tolerance) {
       result.status = FeasibilityStatus::kStrictlyFeasible;
       result.x = xs;
