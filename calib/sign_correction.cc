@@ -32,38 +32,61 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
     return result;
   }
 
-  // Depth signs sgn(w) of every observation, grouped by point.
-  std::vector<std::vector<std::pair<int, int>>> by_point(m);  // (view, sgn w)
-  for (const auto& obs : observations) {
-    THROW_CHECK(obs.view >= 0 && obs.view < n && obs.point >= 0 && obs.point < m)
-        << "observation out of range: view " << obs.view << ", point " << obs.point;
-    const int s = Sign((P[obs.view] * points[obs.point])(2));
-    if (s != 0) by_point[obs.point].emplace_back(obs.view, s);
+  // Depth signs sgn(w) of every observation, grouped by point (one flat
+  // array, point p's (view, sgn w) in [start[p], start[p + 1]), each point's
+  // views in increasing order): w = (P X)_3 needs only the third row.
+  std::vector<int> start(m + 1, 0);
+  std::vector<std::pair<int, int>> flat;
+  {
+    std::vector<std::pair<int, int>> signs;  // (point, view) of the nonzero signs
+    std::vector<int> value;
+    signs.reserve(observations.size());
+    value.reserve(observations.size());
+    for (const auto& obs : observations) {
+      THROW_CHECK(obs.view >= 0 && obs.view < n && obs.point >= 0 && obs.point < m)
+          << "observation out of range: view " << obs.view << ", point " << obs.point;
+      const int sg = Sign(P[obs.view].row(2).dot(points[obs.point]));
+      if (sg == 0) continue;
+      ++start[obs.point + 1];
+      signs.emplace_back(obs.point, obs.view);
+      value.push_back(sg);
+    }
+    for (int p = 0; p < m; ++p) start[p + 1] += start[p];
+    flat.resize(signs.size());
+    std::vector<int> next(start.begin(), start.end() - 1);
+    for (size_t k = 0; k < signs.size(); ++k) flat[next[signs[k].first]++] = {signs[k].second, value[k]};
+    for (int p = 0; p < m; ++p) std::sort(flat.begin() + start[p], flat.begin() + start[p + 1]);
   }
 
   // Votes per pair (i < j): agree - disagree, and the number of points. A
   // track of k views casts k (k - 1) / 2 votes; they are summed in a dense
-  // n x n table (one array increment each) up to kMaxDenseViews views, in a
-  // map beyond.
+  // n x n table (row pointers, views sorted: i < j) up to kMaxDenseViews
+  // views, in a map beyond.
   constexpr int kMaxDenseViews = 1024;
   const bool dense = n <= kMaxDenseViews;
   std::vector<int> balance(dense ? static_cast<size_t>(n) * n : 0, 0);
   std::vector<int> count(balance.size(), 0);
   std::map<std::pair<int, int>, std::pair<int, int>> votes;  // sparse: (balance, count)
-  for (const auto& views : by_point) {
-    for (size_t a = 0; a < views.size(); ++a) {
-      for (size_t b = a + 1; b < views.size(); ++b) {
-        int i = views[a].first, j = views[b].first;
-        if (i == j) continue;
-        if (i > j) std::swap(i, j);
-        const int vote = views[a].second * views[b].second;
-        if (dense) {
-          const size_t k = static_cast<size_t>(i) * n + j;
-          balance[k] += vote;
-          count[k] += 1;
-        } else {
+  for (int p = 0; p < m; ++p) {
+    const std::pair<int, int>* views = flat.data() + start[p];
+    const int k = start[p + 1] - start[p];
+    for (int a = 0; a < k; ++a) {
+      const int i = views[a].first, sa = views[a].second;
+      if (dense) {
+        int* brow = balance.data() + static_cast<size_t>(i) * n;
+        int* crow = count.data() + static_cast<size_t>(i) * n;
+        for (int b = a + 1; b < k; ++b) {
+          const int j = views[b].first;
+          if (j == i) continue;  // the same view twice
+          brow[j] += sa * views[b].second;
+          crow[j] += 1;
+        }
+      } else {
+        for (int b = a + 1; b < k; ++b) {
+          const int j = views[b].first;
+          if (j == i) continue;
           auto& v = votes[{i, j}];
-          v.first += vote;
+          v.first += sa * views[b].second;
           v.second += 1;
         }
       }
@@ -117,14 +140,14 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
   // Point signs by majority, and the votes the final signs contradict.
   for (int p = 0; p < m; ++p) {
     int balance = 0;
-    for (const auto& [view, s] : by_point[p]) balance += result.camera_signs[view] * s;
-    result.point_signs[p] = balance >= 0 ? (by_point[p].empty() ? 0 : 1) : -1;
+    for (int k = start[p]; k < start[p + 1]; ++k) balance += result.camera_signs[flat[k].first] * flat[k].second;
+    result.point_signs[p] = balance >= 0 ? (start[p] == start[p + 1] ? 0 : 1) : -1;
     // A pair's vote s_a s_b contradicts the signs iff the corrected depth
     // signs zeta_a s_a and zeta_b s_b differ: with k+ of them positive and k-
     // negative, k+ k- of the k (k - 1) / 2 votes.
     int plus = 0, minus = 0, total = 0;
-    for (const auto& [view, s] : by_point[p]) {
-      const int t = result.camera_signs[view] * s;
+    for (int k = start[p]; k < start[p + 1]; ++k) {
+      const int t = result.camera_signs[flat[k].first] * flat[k].second;
       ++total;
       (t > 0 ? plus : minus) += 1;
     }
