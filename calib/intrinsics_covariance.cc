@@ -16,7 +16,8 @@
 namespace quarch {
 
 bool IntrinsicsCovarianceOptions::Check() const {
-  return min_sigma_px >= 0 && min_point_rcond >= 0 && singular_eigenvalue >= 0;
+  return min_sigma_px >= 0 && min_point_rcond >= 0 && singular_eigenvalue >= 0 &&
+         min_pose_rcond >= 0 && max_rounds_leaving_out_views >= 0;
 }
 
 namespace {
@@ -32,14 +33,27 @@ struct ObservationJacobian {
   Eigen::Matrix<double, 2, 3> Jx;        // point
 };
 
-}  // namespace
+// Is the symmetric PSD block (scaled to unit diagonal) singular to rcond?
+bool IsSingularBlock(const Mat6& M, double rcond) {
+  const Eigen::Matrix<double, 6, 1> d = M.diagonal();
+  if (!(d.minCoeff() > 0)) return true;
+  const Eigen::Matrix<double, 6, 1> isd = d.cwiseSqrt().cwiseInverse();
+  const Mat6 S = isd.asDiagonal() * M * isd.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Mat6> es(S, Eigen::EigenvaluesOnly);
+  return !(es.eigenvalues()(0) > rcond * es.eigenvalues()(5));
+}
 
-IntrinsicsCovariance EstimateIntrinsicsCovariance(const MetricReconstruction& r,
-                                                  const MetricCamera& camera,
-                                                  const std::vector<int>& held_params,
-                                                  const IntrinsicsCovarianceOptions& options) {
-  THROW_CHECK(options.Check()) << "invalid IntrinsicsCovarianceOptions";
-  THROW_CHECK(camera.Check()) << "invalid camera " << camera.ToString();
+// One estimate without the observations of the views marked in left_out.
+// When the reduced camera matrix has a singular diagonal block (a view whose
+// pose its remaining points do not determine) it fails and lists those
+// views in *undetermined.
+IntrinsicsCovariance EstimateWithoutViews(const MetricReconstruction& r,
+                                          const MetricCamera& camera,
+                                          const std::vector<int>& held_params,
+                                          const IntrinsicsCovarianceOptions& options,
+                                          const std::vector<char>& left_out,
+                                          std::vector<int>* undetermined) {
+  undetermined->clear();
   IntrinsicsCovariance out;
   const int P = static_cast<int>(camera.params.size());
   std::vector<int> free_index(P, -1);  // param -> column among the free intrinsics
@@ -70,6 +84,7 @@ IntrinsicsCovariance EstimateIntrinsicsCovariance(const MetricReconstruction& r,
   for (size_t k = 0; k < r.observations.size(); ++k) {
     const auto& o = r.observations[k];
     THROW_CHECK(o.view >= 0 && o.view < m && o.point >= 0 && o.point < r.num_points());
+    if (left_out[o.view]) continue;
     if ((r.views[o.view].R * r.points[o.point] + r.views[o.view].t)(2) <= 0) continue;
     track[o.point].push_back(static_cast<int>(k));
   }
@@ -206,6 +221,28 @@ IntrinsicsCovariance EstimateIntrinsicsCovariance(const MetricReconstruction& r,
   out.sigma_px = std::sqrt(rss / (out.num_residuals - out.num_parameters));
   const double s = std::max(out.sigma_px, options.min_sigma_px);
 
+  // A singular diagonal block makes the (PSD) reduced camera matrix
+  // singular: the views whose poses their points do not determine.
+  for (const auto& kv : C) {
+    const int v = kv.first.first;
+    if (v != kv.first.second || v == ref) continue;
+    Mat6 M = kv.second;
+    for (int c = 0; c < 6; ++c) {
+      if (pose_col[v][c] < 0) {  // a held coordinate: not estimated
+        M.row(c).setZero();
+        M.col(c).setZero();
+        M(c, c) = 1.0;
+      }
+    }
+    if (IsSingularBlock(M, options.min_pose_rcond)) undetermined->push_back(v);
+  }
+  if (!undetermined->empty()) {
+    out.message = StrCat(undetermined->size(),
+                         " view(s) not determined by their points (the reduced camera matrix is "
+                         "singular)");
+    return out;
+  }
+
   // Eliminate the poses: R = A - B C^-1 B'.
   Eigen::MatrixXd R = A;
   if (Np > 0) {
@@ -303,6 +340,39 @@ IntrinsicsCovariance EstimateIntrinsicsCovariance(const MetricReconstruction& r,
                        out.sigma_px, " px; largest relative standard deviation ",
                        out.max_relative_stddev, ")");
   return out;
+}
+
+}  // namespace
+
+IntrinsicsCovariance EstimateIntrinsicsCovariance(const MetricReconstruction& r,
+                                                  const MetricCamera& camera,
+                                                  const std::vector<int>& held_params,
+                                                  const IntrinsicsCovarianceOptions& options) {
+  THROW_CHECK(options.Check()) << "invalid IntrinsicsCovarianceOptions";
+  THROW_CHECK(camera.Check()) << "invalid camera " << camera.ToString();
+  // Views whose poses their points do not determine (e.g. a view left with
+  // a couple of inlier observations after the BA) carry no information on
+  // the camera that their poses do not absorb; they are left out with their
+  // observations, which can only enlarge the covariance, and the estimate
+  // repeated (leaving a view out may leave another one's points with
+  // shorter tracks).
+  std::vector<char> left_out(r.num_views(), 0);
+  std::vector<int> undetermined;
+  for (int round = 0;; ++round) {
+    IntrinsicsCovariance out =
+        EstimateWithoutViews(r, camera, held_params, options, left_out, &undetermined);
+    if (undetermined.empty() || round == options.max_rounds_leaving_out_views) {
+      for (int v = 0; v < r.num_views(); ++v) {
+        if (left_out[v]) out.views_left_out.push_back(v);
+      }
+      if (out.success && !out.views_left_out.empty()) {
+        out.message += StrCat("; ", out.views_left_out.size(),
+                              " view(s) left out: their poses are not determined by their points");
+      }
+      return out;
+    }
+    for (int v : undetermined) left_out[v] = 1;
+  }
 }
 
 }  // namespace quarch

@@ -47,6 +47,12 @@ struct IntrinsicsCovarianceOptions {
   // eigenvalue below this is singular: the standard deviations along that
   // direction are reported as infinite.
   double singular_eigenvalue = 1e-14;
+  // A view whose 6x6 pose block of the reduced camera matrix (after the
+  // points' elimination, scaled to unit diagonal) has a smaller reciprocal
+  // condition number is not determined by its points: it is left out with
+  // its observations and the estimate repeated, at most this many rounds.
+  double min_pose_rcond = 1e-12;
+  int max_rounds_leaving_out_views = 5;
 
   bool Check() const;
 };
@@ -63,6 +69,7 @@ struct IntrinsicsCovariance {
   int num_residuals = 0;       // 2 per observation
   int num_parameters = 0;      // estimated: free intrinsics, poses (gauge removed), points
   int num_points_left_out = 0;  // by min_point_rcond
+  std::vector<int> views_left_out;  // by min_pose_rcond
   // max over the focal length(s) and principal point coordinates of
   // stddev / focal length (mean of fx, fy), and the index of that parameter.
   double max_relative_stddev = 0.0;
@@ -73,10 +80,10 @@ struct IntrinsicsCovariance {
 };
 
 // `held_params`: indices into camera.params held constant in the BA (not
-// estimated). Observations behind their camera are skipped. Fails (success
-// false, a message) on fewer than 2 views with observations, or when the
-// reduced camera matrix cannot be factored (a view determined by too few
-// points).
+// estimated). Observations behind their camera are skipped; views whose
+// poses are not determined by their points are left out (min_pose_rcond).
+// Fails (success false, a message) on fewer than 2 views with observations,
+// or when the reduced camera matrix cannot be factored otherwise.
 IntrinsicsCovariance EstimateIntrinsicsCovariance(const MetricReconstruction& reconstruction,
                                                   const MetricCamera& camera,
                                                   const std::vector<int>& held_params,

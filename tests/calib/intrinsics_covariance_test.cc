@@ -220,6 +220,51 @@ TEST(IntrinsicsCovariance, GaugeAndViewOrderDoNotMatter) {
   EXPECT_LT((a.covariance - b.covariance).norm(), 1e-6 * a.covariance.norm());
 }
 
+TEST(IntrinsicsCovariance, LeavesOutViewsItsPointsDoNotDetermine) {
+  // View 3 keeps two of its observations (a pose of 6 unknowns from 4
+  // residuals): its pose block is singular, the view is left out, and the
+  // result is the estimate without its observations, which can only be less
+  // certain than with all of view 3's observations.
+  const SyntheticScene scene = Scene(7, 200, 0.3, 8);
+  const MetricReconstruction full = test::TrueMetricReconstruction(scene);
+  const MetricCamera camera = TrueCamera(MetricCameraModel::kPinhole, scene);
+  MetricReconstruction weak = full, without = full;
+  weak.observations.clear();
+  without.observations.clear();
+  int kept_of_view3 = 0;
+  for (const auto& o : full.observations) {
+    if (o.view != 3) {
+      weak.observations.push_back(o);
+      without.observations.push_back(o);
+    } else if (kept_of_view3 < 2) {
+      weak.observations.push_back(o);
+      ++kept_of_view3;
+    }
+  }
+  ASSERT_EQ(kept_of_view3, 2);
+  const IntrinsicsCovariance a = EstimateIntrinsicsCovariance(weak, camera, {});
+  ASSERT_TRUE(a.success) << a.message;
+  EXPECT_EQ(a.views_left_out, std::vector<int>{3});
+  EXPECT_NE(a.message.find("left out"), std::string::npos) << a.message;
+  const IntrinsicsCovariance b = EstimateIntrinsicsCovariance(without, camera, {});
+  ASSERT_TRUE(b.success) << b.message;
+  EXPECT_TRUE(b.views_left_out.empty());
+  EXPECT_LT((a.covariance - b.covariance).norm(), 1e-9 * b.covariance.norm());
+  // Less certain than with every observation of view 3 (on the same s).
+  const IntrinsicsCovariance c = EstimateIntrinsicsCovariance(full, camera, {});
+  ASSERT_TRUE(c.success) << c.message;
+  const double ra = a.sigma_px * a.sigma_px, rc = c.sigma_px * c.sigma_px;
+  const Eigen::MatrixXd diff = a.covariance / std::max(ra, 0.01) - c.covariance / std::max(rc, 0.01);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(diff);
+  EXPECT_GT(es.eigenvalues().minCoeff(), -1e-9 * c.covariance.norm() / std::max(rc, 0.01));
+  // Without leaving out (no rounds) it fails and says why.
+  IntrinsicsCovarianceOptions no_rounds;
+  no_rounds.max_rounds_leaving_out_views = 0;
+  const IntrinsicsCovariance d = EstimateIntrinsicsCovariance(weak, camera, {}, no_rounds);
+  EXPECT_FALSE(d.success);
+  EXPECT_NE(d.message.find("not determined"), std::string::npos) << d.message;
+}
+
 TEST(IntrinsicsCovariance, RefusesTooFewViews) {
   const SyntheticScene scene = Scene(3, 50, 0.0, 0);
   MetricReconstruction r = test::TrueMetricReconstruction(scene);
