@@ -4,6 +4,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/core/eigen.hpp>
@@ -23,16 +24,25 @@ double Error(const Eigen::Matrix3d& K, const MetricView& v, const Eigen::Vector3
 
 }  // namespace
 
-bool ViewAgreesWithK(const Eigen::Matrix3d& K_in, const Eigen::Matrix3d& Ki,
-                     const MetricRegistrationOptions& o) {
-  if (!(std::abs(Ki(2, 2)) > 0) || !Ki.allFinite()) return false;  // no upgraded camera
+double ViewKDiscrepancy(const Eigen::Matrix3d& K_in, const Eigen::Matrix3d& Ki,
+                        const MetricRegistrationOptions& o) {
+  if (!(std::abs(Ki(2, 2)) > 0) || !Ki.allFinite()) {
+    return std::numeric_limits<double>::infinity();  // no upgraded camera
+  }
   const Eigen::Matrix3d K = K_in / K_in(2, 2);
   const Eigen::Matrix3d k = Ki / Ki(2, 2);
   const double fx = K(0, 0), fy = K(1, 1);
-  return std::abs(k(0, 0) / fx - 1) <= o.max_focal_deviation &&
-         std::abs(k(1, 1) / fy - 1) <= o.max_focal_deviation &&
-         std::abs(k(0, 2) - K(0, 2)) <= o.max_principal_point_deviation * fx &&
-         std::abs(k(1, 2) - K(1, 2)) <= o.max_principal_point_deviation * fy;
+  const double e = std::max(
+      {std::abs(k(0, 0) / fx - 1) / o.max_focal_deviation,
+       std::abs(k(1, 1) / fy - 1) / o.max_focal_deviation,
+       std::abs(k(0, 2) - K(0, 2)) / (o.max_principal_point_deviation * std::abs(fx)),
+       std::abs(k(1, 2) - K(1, 2)) / (o.max_principal_point_deviation * std::abs(fy))});
+  return std::isnan(e) ? std::numeric_limits<double>::infinity() : e;
+}
+
+bool ViewAgreesWithK(const Eigen::Matrix3d& K, const Eigen::Matrix3d& Ki,
+                     const MetricRegistrationOptions& o) {
+  return ViewKDiscrepancy(K, Ki, o) <= 1.0;
 }
 
 int NumViewsAgreeingWithK(const Eigen::Matrix3d& K, const std::vector<Eigen::Matrix3d>& view_K,
@@ -40,6 +50,16 @@ int NumViewsAgreeingWithK(const Eigen::Matrix3d& K, const std::vector<Eigen::Mat
   int n = 0;
   for (const auto& Ki : view_K) n += ViewAgreesWithK(K, Ki, options) ? 1 : 0;
   return n;
+}
+
+double ViewAgreementCost(const Eigen::Matrix3d& K, const std::vector<Eigen::Matrix3d>& view_K,
+                         const MetricRegistrationOptions& options) {
+  double cost = 0.0;
+  for (const auto& Ki : view_K) {
+    const double e = ViewKDiscrepancy(K, Ki, options);
+    cost += e < 1.0 ? e * e : 1.0;
+  }
+  return cost;
 }
 
 MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,

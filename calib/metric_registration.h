@@ -74,6 +74,24 @@ bool ViewAgreesWithK(const Eigen::Matrix3d& K, const Eigen::Matrix3d& K_i,
 int NumViewsAgreeingWithK(const Eigen::Matrix3d& K, const std::vector<Eigen::Matrix3d>& view_K,
                           const MetricRegistrationOptions& options);
 
+// How far K_i is from K in units of the agreement thresholds: the largest of
+// |fx_i / fx - 1| / max_focal_deviation, the same for fy, and
+// |cx_i - cx| / (max_principal_point_deviation fx), the same for cy. K_i
+// agrees with K (ViewAgreesWithK) iff this is <= 1; +inf without an upgraded
+// camera.
+double ViewKDiscrepancy(const Eigen::Matrix3d& K, const Eigen::Matrix3d& K_i,
+                        const MetricRegistrationOptions& options);
+
+// The agreement of a candidate K with the views' K_i as a truncated
+// quadratic cost, sum_i min(e_i^2, 1) with e_i = ViewKDiscrepancy (the MSAC
+// score of Torr & Zisserman, "MLESAC", CVIU 2000, Sec. 3, with the
+// agreement threshold as its inlier threshold): lower is better. Unlike the
+// count of agreeing views (RANSAC's score) it is continuous in the K_i, so
+// two candidates that the count ties or splits by one view (one K_i moving
+// across the threshold) are told apart by how closely the views agree.
+double ViewAgreementCost(const Eigen::Matrix3d& K, const std::vector<Eigen::Matrix3d>& view_K,
+                         const MetricRegistrationOptions& options);
+
 // K: the shared intrinsics (skew allowed); view_K[i]: K_i of the
 // decomposition of view i (a zero matrix: a view without an upgraded camera,
 // e.g. one the projective front end could not register, to be resected);

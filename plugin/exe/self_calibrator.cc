@@ -8,6 +8,7 @@
 #include <functional>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <set>
@@ -37,6 +38,10 @@ void PrintHeading(std::ostream& log, const std::string& title) {
 double RotationAngleDeg(const Eigen::Matrix3d& R) {
   return std::acos(std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / kPi;
 }
+
+// JSON has no infinity: a non-finite number (e.g. an undetermined
+// parameter's deviation) is null.
+nlohmann::json JsonNumber(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 
 nlohmann::json KToJson(const Eigen::Matrix3d& K) {
   return {{"fx", K(0, 0)}, {"fy", K(1, 1)}, {"cx", K(0, 2)}, {"cy", K(1, 2)}, {"skew", K(0, 1)}};
@@ -257,38 +262,44 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   // homographies and the anchor of the upgrade, rather than the database's
   // first image (e.g. the end of a chain of sequentially matched images).
   sc.calibration_views = order;
-  // The number of upgraded views whose K_i agrees with K (-1: no K or an
-  // implausible one).
-  auto num_agreeing = [&](const SelfCalibrationResult& c, const SelfCalibrationOptions& o) {
-    if (!c.success() || !IsPlausibleK(c.K, o)) return -1;
+  // How well a calibration's K is supported by the upgraded views: the
+  // number whose K_i agrees with K (-1: no K or an implausible one) and the
+  // truncated quadratic cost of their discrepancies (ViewAgreementCost; +inf
+  // without a plausible K), which compares candidates: lower is better.
+  struct Calibrated {
+    SelfCalibrationResult result;
+    int agreeing = -1;
+    double cost = std::numeric_limits<double>::infinity();
+    bool anchored_at_calibration_view = false;
+  };
+  auto score = [&](const SelfCalibrationOptions& o, Calibrated* c) {
+    c->agreeing = -1;
+    c->cost = std::numeric_limits<double>::infinity();
+    if (!c->result.success() || !IsPlausibleK(c->result.K, o)) return;
     std::vector<Eigen::Matrix3d> view_K;
-    for (const auto& d : c.metric_decompositions) view_K.push_back(d.K);
-    return NumViewsAgreeingWithK(c.K, view_K, options.metric_registration);
+    for (const auto& d : c->result.metric_decompositions) view_K.push_back(d.K);
+    c->agreeing = NumViewsAgreeingWithK(c->result.K, view_K, options.metric_registration);
+    c->cost = ViewAgreementCost(c->result.K, view_K, options.metric_registration);
   };
   // Self-calibrates with the upgrade anchored at view 0 (the paper's frame)
   // and, unless every view agrees, at the first calibration view: on a
   // reconstruction that drifts along a chain of views (e.g. COLMAP's
   // sequential_matcher) only the views near the anchor upgrade to K. Keeps
-  // the one more views agree with (view 0 on a tie).
-  struct Calibrated {
-    SelfCalibrationResult result;
-    int agreeing = -1;
-    bool anchored_at_calibration_view = false;
-  };
+  // the one of lower agreement cost (view 0 on a tie).
   auto calibrate = [&](SelfCalibrationOptions o) {
     Calibrated c;
     o.anchor_upgrade_at_calibration_view = false;
     c.result = SelfCalibrate(projective, o);
-    c.agreeing = num_agreeing(c.result, o);
+    score(o, &c);
     if (c.result.success() && c.agreeing < num_views && o.calibration_views.size() > 0 &&
         o.calibration_views[0] != 0) {
       o.anchor_upgrade_at_calibration_view = true;
-      SelfCalibrationResult anchored = SelfCalibrate(projective, o);
-      const int agreeing = num_agreeing(anchored, o);
-      if (agreeing > c.agreeing) {
-        c.result = std::move(anchored);
-        c.agreeing = agreeing;
-        c.anchored_at_calibration_view = true;
+      Calibrated anchored;
+      anchored.result = SelfCalibrate(projective, o);
+      score(o, &anchored);
+      if (anchored.cost < c.cost) {
+        anchored.anchored_at_calibration_view = true;
+        c = std::move(anchored);
       }
     }
     return c;
@@ -304,10 +315,11 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   report["self_calibration_upgrade_anchored_at_first_registered_view"] =
       first.anchored_at_calibration_view;
   // Retry on windows of the registration order (see SelfCalibratorOptions):
-  // each window's plane and DIAC upgrade every view, and the candidate whose K
-  // the most upgraded views agree with is kept.
+  // each window's plane and DIAC upgrade every view, and the candidate of
+  // lowest agreement cost is kept.
   const int window = std::min(options.retry_calibration_views, num_views);
   int best_agreeing = first.agreeing;
+  double best_cost = first.cost;
   const int min_agreeing =
       static_cast<int>(std::ceil(options.retry_min_agreeing_fraction * num_views));
   if (window >= 3 && window < num_views && best_agreeing < min_agreeing) {
@@ -354,6 +366,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
         Calibrated calibrated = calibrate(retry);
         SelfCalibrationResult& candidate = calibrated.result;
         const int agreeing = calibrated.agreeing;
+        const double cost = calibrated.cost;
         const bool anchored_at_window = calibrated.anchored_at_calibration_view;
         log << "window " << k + 1 << " (" << labels[k] << "): "
             << SelfCalibrationStatusToString(candidate.status);
@@ -362,7 +375,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
               << candidate.K(0, 2) << ", cy " << candidate.K(1, 2) << ", skew "
               << candidate.K(0, 1) << "; "
               << (agreeing < 0 ? std::string("implausible")
-                               : StrCat(agreeing, " of ", num_views, " views agree"))
+                               : StrCat(agreeing, " of ", num_views, " views agree, cost ",
+                                        cost))
               << (anchored_at_window ? " (upgrade anchored at the window)" : "");
         }
         log << "\n";
@@ -373,11 +387,13 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                   {"message", candidate.message},
                                   {"plausible", agreeing >= 0},
                                   {"agreeing_views", std::max(agreeing, 0)},
+                                  {"agreement_cost", JsonNumber(cost)},
                                   {"upgrade_anchored_at_window", anchored_at_window}};
         if (candidate.success()) attempt["K"] = KToJson(candidate.K);
         attempts.push_back(attempt);
-        if (agreeing > best_agreeing) {
+        if (cost < best_cost) {
           best_agreeing = agreeing;
+          best_cost = cost;
           used = static_cast<int>(k);
           calibration = candidate;
         }
@@ -407,7 +423,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                         {"used_attempt", used}};
     if (used >= 0) {
       log << "kept window " << used + 1 << ": " << best_agreeing << " of " << num_views
-          << " upgraded views agree with its K\n";
+          << " upgraded views agree with its K (lowest agreement cost, " << best_cost << ")\n";
       PrintSelfCalibrationStages(calibration, log);
       report["self_calibration"] = calibration_json(calibration);
     } else {
@@ -415,6 +431,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     }
   }
   report["self_calibration_agreeing_views"] = std::max(best_agreeing, 0);
+  report["self_calibration_agreement_cost"] = JsonNumber(best_cost);
   timings["self_calibration"] = timer.ElapsedSeconds();
   if (!calibration.success()) {
     throw InputError(StrCat("self-calibration failed (",
@@ -538,8 +555,6 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   const std::vector<std::string>& param_names =
       GetCameraModel(static_cast<int>(result.camera.model)).param_names;
   {
-    // JSON has no infinity: an undetermined parameter's deviation is null.
-    auto JsonNumber = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
     nlohmann::json stddev = nlohmann::json::object();
     for (size_t i = 0; i < cov.stddev.size(); ++i) {
       stddev[param_names[i]] = JsonNumber(cov.stddev[i]);
@@ -550,6 +565,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
         {"stddev", stddev},
         {"sigma_px", cov.sigma_px},
         {"max_relative_stddev", JsonNumber(cov.max_relative_stddev)},
+        {"views_left_out", cov.views_left_out.size()},
         {"max_relative_stddev_param",
          cov.max_relative_stddev_param >= 0 ? param_names[cov.max_relative_stddev_param] : ""},
         {"max_allowed_relative_stddev", options.max_intrinsics_relative_stddev}};
@@ -557,7 +573,12 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     for (size_t i = 0; i < cov.stddev.size(); ++i) log << " " << param_names[i] << " " << cov.stddev[i];
     log << "\n";
   }
-  if (options.max_intrinsics_relative_stddev > 0 && cov.success &&
+  if (options.max_intrinsics_relative_stddev > 0 && !cov.success) {
+    throw InputError(StrCat(
+        "could not tell how well the images determine the camera (", cov.message,
+        "); --SelfCalibration.max_intrinsics_relative_stddev 0 accepts the camera unchecked"));
+  }
+  if (options.max_intrinsics_relative_stddev > 0 &&
       !(cov.max_relative_stddev <= options.max_intrinsics_relative_stddev)) {
     throw InputError(StrCat(
         "degenerate motion: the images do not determine the camera (standard deviation of ",

@@ -72,7 +72,9 @@ struct SelfCalibratorOptions {
   // standard deviation of a focal length or a principal point coordinate
   // exceeds this fraction of the focal length (calib/intrinsics_covariance.h:
   // first-order, from the BA's Jacobian): a (nearly) critical motion, e.g. a
-  // level orbit. <= 0: no check (the deviations are still reported).
+  // level orbit; also when the deviations cannot be computed (the BA's
+  // poses and points do not determine them). <= 0: no check (the deviations
+  // are still reported).
   double max_intrinsics_relative_stddev = 0.02;
   // When the self-calibration fails, its K is implausible (IsPlausibleK), or
   // fewer than retry_min_agreeing_fraction of the upgraded views agree with

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include "calib/linear_daq.h"
@@ -76,6 +78,44 @@ TEST(MetricRegistration, NothingToDoOrTooFewSeeds) {
   EXPECT_EQ(summary.num_seed_views, 1);
   EXPECT_NE(summary.message.find("nothing re-registered"), std::string::npos) << summary.message;
   EXPECT_EQ(r.points, before.points);
+}
+
+TEST(MetricRegistration, AgreementDiscrepancyAndCost) {
+  MetricRegistrationOptions o;  // 10 % focal, 5 % of f principal point
+  Eigen::Matrix3d K;
+  K << 1000, 0, 320, 0, 1100, 240, 0, 0, 1;
+  EXPECT_EQ(ViewKDiscrepancy(K, K, o), 0.0);
+  // Each entry on its own, at half and at twice its threshold; K_i's scale
+  // does not matter.
+  auto moved = [&](int r, int c, double by) {
+    Eigen::Matrix3d k = K;
+    k(r, c) += by;
+    return k;
+  };
+  EXPECT_NEAR(ViewKDiscrepancy(K, 3.0 * moved(0, 0, 50), o), 0.5, 1e-12);
+  EXPECT_NEAR(ViewKDiscrepancy(K, moved(1, 1, -220), o), 2.0, 1e-12);
+  EXPECT_NEAR(ViewKDiscrepancy(K, moved(0, 2, 25), o), 0.5, 1e-12);
+  EXPECT_NEAR(ViewKDiscrepancy(K, moved(1, 2, -110), o), 2.0, 1e-12);
+  // The largest of them; no upgraded camera: +inf.
+  Eigen::Matrix3d k = moved(0, 0, 50);
+  k(1, 2) += 41.25;  // 0.75
+  EXPECT_NEAR(ViewKDiscrepancy(K, k, o), 0.75, 1e-12);
+  EXPECT_TRUE(std::isinf(ViewKDiscrepancy(K, Eigen::Matrix3d::Zero(), o)));
+  Eigen::Matrix3d nan = K;
+  nan(0, 1) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(std::isinf(ViewKDiscrepancy(K, nan, o)));
+  // Agreement is discrepancy <= 1.
+  EXPECT_TRUE(ViewAgreesWithK(K, moved(0, 0, 99.999), o));
+  EXPECT_FALSE(ViewAgreesWithK(K, moved(0, 0, 100.001), o));
+  // The cost: sum of min(e^2, 1). Two candidates with the same count of
+  // agreeing views are ordered by how closely they agree.
+  const std::vector<Eigen::Matrix3d> views = {K, moved(0, 0, 50), moved(1, 2, -110),
+                                              Eigen::Matrix3d::Zero()};
+  EXPECT_EQ(NumViewsAgreeingWithK(K, views, o), 2);
+  EXPECT_NEAR(ViewAgreementCost(K, views, o), 0.0 + 0.25 + 1.0 + 1.0, 1e-12);
+  const Eigen::Matrix3d K2 = moved(1, 1, 50);  // fy 1150: views 0, 1 still agree
+  EXPECT_EQ(NumViewsAgreeingWithK(K2, views, o), 2);
+  EXPECT_GT(ViewAgreementCost(K2, views, o), ViewAgreementCost(K, views, o));
 }
 
 TEST(LinearDaq, ExactWhenThePriorsHold) {

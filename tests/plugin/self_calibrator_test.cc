@@ -169,7 +169,7 @@ TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
 // The retry on windows of the registration order runs when too few upgraded
 // views agree with K (here: at most the reference view, whose upgraded camera
 // is K [I | 0] up to rounding, the agreement tolerance being ~0), tries
-// every window, and keeps the first calibration when no window does better.
+// every window, and keeps the candidate of lowest agreement cost.
 TEST_F(SelfCalibratorTest, RetryOnWindowsKeepsTheBestSupportedK) {
   const SyntheticScene scene = Scene(10, 0.5, 37);
   const fs::path db = Database(scene, "database.db");
@@ -186,11 +186,22 @@ TEST_F(SelfCalibratorTest, RetryOnWindowsKeepsTheBestSupportedK) {
   EXPECT_EQ(retry["window"].get<int>(), 6);
   // Windows start at 0, 3 and (to end at the last view) 4.
   ASSERT_EQ(retry["attempts"].size(), 3u);
+  // The kept candidate (the first calibration, used_attempt -1, or a
+  // window) has the lowest agreement cost.
+  ASSERT_TRUE(result.report["self_calibration_agreement_cost"].is_number()) << log.str();
+  const double kept_cost = result.report["self_calibration_agreement_cost"].get<double>();
+  EXPECT_GT(kept_cost, 8.0);  // at most one of 10 views agrees
   for (const auto& attempt : retry["attempts"]) {
     EXPECT_EQ(attempt["calibration_views"].size(), 6u);
     EXPECT_LE(attempt["agreeing_views"].get<int>(), 1);
+    if (attempt["agreement_cost"].is_number()) {
+      EXPECT_GE(attempt["agreement_cost"].get<double>(), kept_cost);
+    }
   }
-  EXPECT_EQ(retry["used_attempt"].get<int>(), -1);
+  const int used = retry["used_attempt"].get<int>();
+  if (used >= 0) {
+    EXPECT_EQ(retry["attempts"][used]["agreement_cost"].get<double>(), kept_cost);
+  }
   EXPECT_LE(result.report["self_calibration_agreeing_views"].get<int>(), 1);
   const Eigen::Matrix3d& K = scene.K;
   EXPECT_NEAR(result.K_self_calibrated(0, 0), K(0, 0), 0.05 * K(0, 0));
