@@ -115,12 +115,14 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       // A = L L': since ||F + J d||^2 + mu ||d||^2 = const + (d - d_free)'A(d - d_free)
       // = const + sigma^2 ||v||^2, (22) is (exactly)
       //   min t  s.t.  [I v; v' t] >= 0,  LMIs at (x + d_free + sigma L^-T v, 1) >= 0,
-      // with sigma = s / ||L^-T|| so that v = O(1) whenever the LMIs move the
-      // step by O(s); v = 0 when they are inactive.
+      // with sigma = ||L' d_free|| (the LM step's length in the A-norm): the
+      // current plane (d = 0, in C) is then v0 = -L'd_free / sigma, of unit
+      // norm, so the optimum has ||v|| <= 1 and t <= 1 (v = 0 when the LMIs
+      // are inactive) whatever the conditioning of A.
       const Eigen::LLT<Eigen::Matrix3d> llt(A);
       const Eigen::Matrix3d L = llt.matrixL();
       const Eigen::Matrix3d LinvT = L.transpose().inverse();
-      const double sigma = s / LinvT.norm();
+      const double sigma = (L.transpose() * d_free).norm();
       const Eigen::Matrix3d D = sigma * LinvT;  // d = d_free + D v
       SdpModel model(4);
       AffineMatrix Q(4);
@@ -152,6 +154,11 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
         break;
       }
       d = d_free + D * sdp.x.head<3>();
+      // Where the LM step itself stays in C, (22)'s exact solution is v = 0,
+      // d = d_free (as for skip_sdp_for_feasible_steps): the SDP's answer,
+      // exact only to its tolerance (||v|| ~ sqrt of its absolute gap, in
+      // units of sigma L^-T), is replaced by it.
+      if (MinLmiEigenvalue(lmis, Plane(*x + d_free)) >= floor) d = d_free;
       // Stay in C. The SDP solution may violate an active LMI by the solver's
       // tolerance. First pull it slightly towards the start x_0 (inside C, and
       // strictly inside for the (19) plane): the smallest eigenvalue is concave

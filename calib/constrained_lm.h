@@ -13,11 +13,17 @@
 //  - Scaling: written literally, (22) is badly scaled near convergence. We use
 //    the exact identity ||F + J d||^2 + mu ||d||^2 = const + (d - d_f)'A(d - d_f),
 //    d_f = -A^-1 J'F (the unconstrained LM step), write d = d_f + sigma L^-T v
-//    with A = L L' and sigma = ||d_f|| / ||L^-T||, and solve
+//    with A = L L' and sigma = ||L' d_f|| (the LM step's A-norm), and solve
 //      min t  s.t.  [I_3 v; v' t] >= 0,  LMIs at (x_k + d, 1) >= 0,
 //    which is (22) up to the constant and the positive factor sigma^2 (the
-//    Schur complement of I_3 is t - ||v||^2). All data are O(1); v = 0 when
-//    the LMIs are inactive (the step is then the LM step).
+//    Schur complement of I_3 is t - ||v||^2). x_k itself (d = 0, in C) is
+//    v0 = -L'd_f / sigma, of unit norm, so the optimum has ||v|| <= 1 and
+//    t <= 1; v = 0 when the LMIs are inactive (the step is then the LM step).
+//    (sigma = ||d_f|| / ||L^-T||, used before, put v0 up to cond(L) away
+//    from 0: on the drifted 6-view windows of a 150-view sequence, v ~ 1e3
+//    and t ~ 1e6, and about 1 step SDP in 16 ended at the iteration limit or
+//    at reduced accuracy.) Where x_k + d_f is in C the SDP's v (exact to its
+//    tolerance only) is replaced by the exact solution v = 0.
 //  - mu (damping = kLevenbergMarquardt; not the default, see damping): the unconstrained LM's
 //    schedule (Nielsen's gain-ratio rule from initial_lambda max diag J'J),
 //    so that QUARCH*M and QUARCH-M take the same steps from the same start
