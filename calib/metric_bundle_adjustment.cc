@@ -358,7 +358,10 @@ std::string MetricBundleAdjustmentSummary::Summary() const {
   s << "metric BA: " << (success ? "success" : "failure") << " (" << termination_type
     << "); RMS " << input_rms_px << " px with skew " << dropped_skew << " -> "
     << initial_rms_px << " px without (median " << initial_median_px << ") -> "
-    << first_pass_rms_px << " -> " << final_rms_px << " px (median " << final_median_px
+    << first_pass_rms_px
+    << (first_pass_num_behind > 0 ? StrCat(" (", first_pass_num_behind, " behind their camera)")
+                                  : std::string())
+    << " -> " << final_rms_px << " px (median " << final_median_px
     << "); " << num_views << " views, " << num_observations_kept << "/"
     << num_observations_input << " observations and " << num_points_kept << "/"
     << num_points_input << " points kept; " << num_iterations << " iterations ("
@@ -635,7 +638,15 @@ bool BundleAdjustImpl(const MetricBundleAdjustmentOptions& options,
   FromPoses(poses, &r);
   {
     const std::vector<double> e = MetricReprojectionErrors(r, cam);
-    s.first_pass_rms_px = Rms(e);
+    {
+      std::vector<double> in_front;
+      in_front.reserve(e.size());
+      for (double x : e) {
+        if (std::isfinite(x)) in_front.push_back(x);
+      }
+      s.first_pass_rms_px = Rms(in_front);
+      s.first_pass_num_behind = static_cast<int>(e.size() - in_front.size());
+    }
     if (two_passes) {
       std::vector<char> keep(e.size());
       for (size_t k = 0; k < e.size(); ++k) keep[k] = e[k] <= options.outlier_threshold_px;

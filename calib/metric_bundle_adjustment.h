@@ -339,7 +339,10 @@ struct MetricBundleAdjustmentSummary {
   double input_median_px = 0.0;
   double initial_rms_px = 0.0;
   double initial_median_px = 0.0;
-  double first_pass_rms_px = 0.0;  // all observations, after the robust pass
+  // After the robust pass: the RMS of all observations in front of their
+  // camera, and the number behind it (their error is undefined).
+  double first_pass_rms_px = 0.0;
+  int first_pass_num_behind = 0;
   double final_rms_px = 0.0;       // kept observations, at the end
   double final_median_px = 0.0;
 

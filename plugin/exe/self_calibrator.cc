@@ -102,7 +102,8 @@ bool SelfCalibratorOptions::Check() const {
          (camera_model == "auto" || MetricCameraModelFromName(camera_model, &m)) &&
          (orientation_prior == "view_graph" || orientation_prior == "consecutive") &&
          max_degenerate_pair_fraction >= 0 && min_rotation_deg >= 0 && retry_calibration_views >= 0 &&
-         retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 && projective.Check();
+         retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 && projective.Check() &&
+         metric_ba.Check() && metric_registration.Check();
 }
 
 std::vector<std::pair<int, int>> MaximumSpanningTree(
@@ -741,6 +742,15 @@ int RunSelfCalibrator(int argc, char** argv) {
   manager.AddDefaultOption("MetricBundleAdjustment.refine_principal_point",
                            &options.metric_ba.refine_principal_point,
                            "refine cx, cy in the metric BA (1/0)");
+  manager.AddDefaultOption("MetricBundleAdjustment.max_num_iterations",
+                           &options.metric_ba.max_num_iterations,
+                           "Ceres iterations per pass of the metric BA");
+  manager.AddDefaultOption("MetricBundleAdjustment.function_tolerance",
+                           &options.metric_ba.function_tolerance,
+                           "relative cost change that ends the final pass");
+  manager.AddDefaultOption("MetricBundleAdjustment.first_pass_function_tolerance",
+                           &options.metric_ba.first_pass_function_tolerance,
+                           "relative cost change that ends the robust first pass");
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {
     RunSelfCalibratorImpl(options, std::cerr);
