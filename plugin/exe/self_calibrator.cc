@@ -133,6 +133,27 @@ std::vector<std::pair<int, int>> MaximumSpanningTree(
   return tree;
 }
 
+std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
+                                         const std::vector<std::string>& param_names,
+                                         double max_relative_stddev) {
+  if (!(max_relative_stddev > 0)) return "";
+  if (!cov.success) {
+    return StrCat("could not tell how well the images determine the camera (", cov.message,
+                  "); --SelfCalibration.max_intrinsics_relative_stddev 0 accepts the camera "
+                  "unchecked");
+  }
+  if (cov.max_relative_stddev <= max_relative_stddev) return "";
+  const int p = cov.max_relative_stddev_param;
+  return StrCat(
+      "degenerate motion: the images do not determine the camera (standard deviation of ",
+      p >= 0 && p < static_cast<int>(param_names.size()) ? param_names[p] : std::string("a parameter"),
+      " ", 100.0 * cov.max_relative_stddev, " % of the focal length, more than ",
+      100.0 * max_relative_stddev,
+      " %; --SelfCalibration.max_intrinsics_relative_stddev): the motion is close to critical "
+      "for self-calibration, e.g. a level orbit or rotations about one axis; add views from "
+      "other heights or tilts");
+}
+
 SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                            std::ostream& log) {
   if (!options.Check()) {
@@ -574,21 +595,9 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     for (size_t i = 0; i < cov.stddev.size(); ++i) log << " " << param_names[i] << " " << cov.stddev[i];
     log << "\n";
   }
-  if (options.max_intrinsics_relative_stddev > 0 && !cov.success) {
-    throw InputError(StrCat(
-        "could not tell how well the images determine the camera (", cov.message,
-        "); --SelfCalibration.max_intrinsics_relative_stddev 0 accepts the camera unchecked"));
-  }
-  if (options.max_intrinsics_relative_stddev > 0 &&
-      !(cov.max_relative_stddev <= options.max_intrinsics_relative_stddev)) {
-    throw InputError(StrCat(
-        "degenerate motion: the images do not determine the camera (standard deviation of ",
-        param_names[cov.max_relative_stddev_param], " ", 100.0 * cov.max_relative_stddev,
-        " % of the focal length, more than ", 100.0 * options.max_intrinsics_relative_stddev,
-        " %; --SelfCalibration.max_intrinsics_relative_stddev): the motion is close to critical "
-        "for self-calibration, e.g. a level orbit or rotations about one axis; add views from "
-        "other heights or tilts"));
-  }
+  const std::string refusal =
+      IntrinsicsUncertaintyRefusal(cov, param_names, options.max_intrinsics_relative_stddev);
+  if (!refusal.empty()) throw InputError(refusal);
   int model_id = -1;
   std::vector<double> params;
   MetricCameraToColmap(result.camera, &model_id, &params);

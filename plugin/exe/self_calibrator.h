@@ -26,6 +26,7 @@
 #include <utility>
 #include <vector>
 
+#include "calib/intrinsics_covariance.h"
 #include "calib/metric_bundle_adjustment.h"
 #include "calib/metric_registration.h"
 #include "calib/self_calibration.h"
@@ -116,6 +117,15 @@ struct SelfCalibratorResult {
 // left unconnected stay out.
 std::vector<std::pair<int, int>> MaximumSpanningTree(
     int num_views, const std::vector<std::pair<std::pair<int, int>, double>>& weighted_edges);
+
+// Why the camera is refused after the metric BA, or "" when it is not
+// (SelfCalibratorOptions::max_intrinsics_relative_stddev; <= 0: never): the
+// covariance could not be computed, or a focal length's or a principal point
+// coordinate's standard deviation exceeds max_relative_stddev of the focal
+// length (a NaN one too). param_names: the camera model's, in params order.
+std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
+                                         const std::vector<std::string>& param_names,
+                                         double max_relative_stddev);
 
 // Throws InputError with a one-line message on bad input or a failed stage.
 SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,

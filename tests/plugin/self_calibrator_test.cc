@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "calib/metric_bundle_adjustment.h"
@@ -367,6 +368,30 @@ TEST_F(SelfCalibratorTest, LevelOrbitIsRefusedAsCriticalMotion) {
       EXPECT_NEAR(camera.params[3], scene.K(1, 2), 0.02 * scene.K(1, 1));
     }
   }
+}
+
+TEST(IntrinsicsUncertaintyRefusal, RefusesAnUndeterminedOrUnknownUncertainty) {
+  const std::vector<std::string> names = {"fx", "fy", "cx", "cy"};
+  IntrinsicsCovariance cov;
+  cov.success = true;
+  cov.max_relative_stddev = 0.001;
+  cov.max_relative_stddev_param = 3;
+  EXPECT_EQ(IntrinsicsUncertaintyRefusal(cov, names, 0.02), "");
+  cov.max_relative_stddev = 0.05;
+  std::string why = IntrinsicsUncertaintyRefusal(cov, names, 0.02);
+  EXPECT_NE(why.find("degenerate motion"), std::string::npos) << why;
+  EXPECT_NE(why.find("cy 5 %"), std::string::npos) << why;
+  cov.max_relative_stddev = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(IntrinsicsUncertaintyRefusal(cov, names, 0.02), "");
+  cov.max_relative_stddev = std::numeric_limits<double>::infinity();
+  EXPECT_NE(IntrinsicsUncertaintyRefusal(cov, names, 0.02), "");
+  // Not computed: refused, with the reason; the check off: accepted.
+  cov.success = false;
+  cov.message = "the reduced camera system could not be solved";
+  why = IntrinsicsUncertaintyRefusal(cov, names, 0.02);
+  EXPECT_NE(why.find("could not tell"), std::string::npos) << why;
+  EXPECT_NE(why.find(cov.message), std::string::npos) << why;
+  EXPECT_EQ(IntrinsicsUncertaintyRefusal(cov, names, 0.0), "");
 }
 
 TEST(MaximumSpanningTree, KeepsTheHeaviestEdges) {
