@@ -128,6 +128,66 @@ QuarchPlaneResult SolveQuarchMaxMarginSdp(const std::vector<Matrix34d>& P_correc
   return result;
 }
 
+QuarchPlaneResult MoveIntoQuarchSet(const std::vector<Matrix34d>& P,
+                                    const std::vector<OrientedPair>& pairs,
+                                    const Eigen::Vector4d& plane,
+                                    const QuarchPlaneOptions& options) {
+  THROW_CHECK(options.Check()) << "invalid QuarchPlaneOptions";
+  THROW_CHECK_GT(plane.norm(), 0.0);
+  // The LMIs and every view's centre inequality are homogeneous in the
+  // plane: when they are strictly feasible, with witness W, every Pi + t W
+  // (t > 0, Pi in their closure) is strictly inside (a point of a closed
+  // convex cone plus an interior point is interior); the smallest t of a
+  // few that passes the check keeps the plane next to Pi.
+  SdpModel feasibility(4);
+  const std::vector<Lmi2> lmis = QuarchLmis(P, pairs);
+  for (const auto& lmi : lmis) feasibility.AddLmi(LmiMatrix(lmi));
+  for (const auto& Pi : P) {
+    const Eigen::Vector4d C = AlgebraicNullSpace(Pi);
+    THROW_CHECK_GT(C.norm(), 0.0);
+    feasibility.AddLinearInequality(AffineExpr::Dot(C / C.norm(), 0));
+  }
+  FeasibilityOptions fo;
+  fo.sdp = options.sdp;
+  const FeasibilityResult f = IsStrictlyFeasible(feasibility, fo);
+  QuarchPlaneResult result;
+  result.plane = plane;
+  result.min_lmi_eigenvalue = MinLmiEigenvalue(lmis, plane);
+  result.min_centre_margin = MinCentreMargin(P, plane);
+  if (f.status == FeasibilityStatus::kNotStrictlyFeasible) {
+    result.status = QuarchPlaneStatus::kInfeasible;
+    result.message = StrCat("the LMIs and the camera centres' inequalities are not strictly "
+                            "feasible, margin ", f.margin);
+    return result;
+  }
+  if (f.status != FeasibilityStatus::kStrictlyFeasible) {
+    result.status = QuarchPlaneStatus::kSolverFailure;
+    result.message = StrCat("strict feasibility of the LMIs and the centres ", f.message);
+    return result;
+  }
+  const Eigen::Vector4d w = f.x.normalized();
+  const Eigen::Vector4d p0 = plane.normalized();
+  for (double t : {1e-3, 1e-2, 1e-1, 1.0, 1e3}) {
+    Eigen::Vector4d p = p0 + t * w;
+    p /= p.cwiseAbs().maxCoeff();  // in the box of (19)
+    const double eig = MinLmiEigenvalue(lmis, p);
+    const double margin = MinCentreMargin(P, p);
+    if (eig > 0 && margin > 0) {
+      result.plane = p;
+      result.min_lmi_eigenvalue = eig;
+      result.min_centre_margin = margin;
+      result.status = QuarchPlaneStatus::kSuccess;
+      result.message = StrCat("moved by ", t, " towards a strictly feasible plane (centre margin ",
+                              result.min_centre_margin, " from ", MinCentreMargin(P, p0), ")");
+      return result;
+    }
+  }
+  result.status = QuarchPlaneStatus::kSolverFailure;
+  result.message = StrCat("no step towards the strictly feasible witness (",
+                          f.message, ") passed the check");
+  return result;
+}
+
 QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected,
                                        const std::vector<OrientedPair>& pairs,
                                        const QuarchPlaneOptions& options) {
@@ -177,6 +237,26 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
   const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
   QuarchPlaneResult result;
   Finish(P_corrected, pairs, options, sdp, "QUARCH log-det SDP (19)", &result);
+  if (result.status == QuarchPlaneStatus::kInfeasible &&
+      result.min_lmi_eigenvalue >= -options.lmi_tolerance && !(result.min_centre_margin > 0)) {
+    // log det Z keeps the optimum strictly inside the LMIs but not inside the
+    // centre inequalities C_l'Pi >= 0 (those of the views no pair covers are
+    // linear constraints outside the objective): the optimum can have a
+    // camera centre on it (margin 0) although QUARCH planes exist (seen on a
+    // 6-view retry window of a 150-view sequence: smallest LMI eigenvalue
+    // 1e-5, centre margin -8e-17). See MoveIntoQuarchSet.
+    QuarchPlaneResult moved = MoveIntoQuarchSet(P, pairs, result.plane, options);
+    if (moved.success()) {
+      result.plane = moved.plane;
+      result.min_lmi_eigenvalue = moved.min_lmi_eigenvalue;
+      result.min_centre_margin = moved.min_centre_margin;
+      result.status = QuarchPlaneStatus::kSuccess;
+      result.message = StrCat("QUARCH log-det SDP (19): QUARCH plane, objective ", result.objective,
+                              " (", sdp.iterations, " iterations); ", moved.message);
+    } else if (moved.status == QuarchPlaneStatus::kInfeasible) {
+      result.message = StrCat("QUARCH log-det SDP (19): no QUARCH plane (", moved.message, ")");
+    }
+  }
   // log det Z of the unscaled problem (Z = scale * Z_scaled).
   if (result.success()) result.objective += 2.0 * std::log(scale);
   if (result.status == QuarchPlaneStatus::kSolverFailure) {

@@ -94,6 +94,17 @@ QuarchPlaneResult SolveQuarchMaxMarginSdp(const std::vector<Matrix34d>& P_correc
                                           const std::vector<OrientedPair>& pairs,
                                           const QuarchPlaneOptions& options = {});
 
+// A QUARCH plane next to `plane` (in the closure of the LMIs, e.g. an
+// optimum of (19) with a camera centre on it): plane + t W, W a strictly
+// feasible witness of the LMIs and every camera's centre inequality
+// C_i'Pi > 0 (IsStrictlyFeasible), for the smallest t of 1e-3, 1e-2, 0.1,
+// 1, 1e3 (the plane is unit-norm, W too) that is strictly inside both.
+// kInfeasible when the LMIs and the centres are not strictly feasible.
+QuarchPlaneResult MoveIntoQuarchSet(const std::vector<Matrix34d>& P_corrected,
+                                    const std::vector<OrientedPair>& pairs,
+                                    const Eigen::Vector4d& plane,
+                                    const QuarchPlaneOptions& options = {});
+
 QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected,
                                        const std::vector<OrientedPair>& pairs,
                                        const QuarchPlaneOptions& options = {});

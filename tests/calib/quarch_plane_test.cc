@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/SVD>
+
 #include "calib/quarc.h"
 #include "calib/sign_correction.h"
 #include "calib/util/check.h"
@@ -17,6 +19,14 @@ std::vector<Matrix34d> Corrected(const test::ProjectiveScene& ps) {
   for (int i = 0; i < ps.reconstruction.num_views(); ++i)
     P.push_back(signs.camera_signs[i] * ps.reconstruction.views[i].P);
   return P;
+}
+
+test::ProjectiveScene Scene(int views, int points, uint64_t seed) {
+  SyntheticSceneOptions options;
+  options.num_views = views;
+  options.num_points = points;
+  options.seed = seed;
+  return test::MakeProjectiveScene(options);
 }
 
 TEST(QuarchPlane, LogDetAndMaxMarginPlanesAreQuarchPlanes) {
@@ -47,6 +57,64 @@ TEST(QuarchPlane, LogDetAndMaxMarginPlanesAreQuarchPlanes) {
     ASSERT_TRUE(lp.success());
     EXPECT_NEAR(lp_sdp.objective, lp.delta, 1e-6 * (1 + lp.delta));
     EXPECT_LE(r17.objective, lp.delta * (1 + 1e-6));
+  }
+}
+
+// A camera with centre C (the plane's coordinates in the projective frame):
+// three rows spanning C's orthogonal complement, signed so that its algebraic
+// null space is +C.
+Matrix34d CameraWithCentre(const Eigen::Vector4d& C) {
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 1, 4>> svd(C.transpose(), Eigen::ComputeFullV);
+  Matrix34d P = svd.matrixV().rightCols<3>().transpose();
+  if (AlgebraicNullSpace(P).dot(C) < 0) P = -P;
+  return P;
+}
+
+// A camera in no pair whose centre is on the (19) plane of the others (the
+// situation of an optimum of (19) whose centre inequality is active):
+// MoveIntoQuarchSet moves the plane strictly inside, next to where it was;
+// with a second camera of the opposite centre no plane is strictly inside.
+// With a centre that cuts off the (19) optimum, (19) itself returns a
+// QUARCH plane.
+TEST(QuarchPlane, MoveIntoQuarchSetAndUncoveredViews) {
+  for (int trial = 0; trial < 10; ++trial) {
+    const test::ProjectiveScene ps = Scene(4, 50, 7200 + trial);
+    const std::vector<Matrix34d> P4 = Corrected(ps);
+    const auto pairs = ConsecutivePairsUnder120(4);
+    const QuarchPlaneResult r4 = SolveQuarchLogDetSdp(P4, pairs);
+    ASSERT_TRUE(r4.success()) << r4.message;
+    const Eigen::Vector4d opt = r4.plane.normalized();
+    Eigen::Vector4d truth = ps.plane_at_infinity.normalized();
+    if (MinCentreMargin(P4, truth) < 0) truth = -truth;
+    ASSERT_GT(MinCentreMargin(P4, truth), 0);
+    // C = a opt + b truth with C'opt = c_opt, C'truth = 1.
+    auto centre = [&](double c_opt) {
+      Eigen::Matrix2d G;
+      G << opt.dot(opt), opt.dot(truth), truth.dot(opt), truth.dot(truth);
+      const Eigen::Vector2d ab = G.inverse() * Eigen::Vector2d(c_opt, 1.0);
+      return Eigen::Vector4d(ab(0) * opt + ab(1) * truth);
+    };
+    std::vector<Matrix34d> P = P4;
+    P.push_back(CameraWithCentre(centre(0.0)));
+    EXPECT_NEAR(MinCentreMargin(P, opt), 0.0, 1e-12);
+    const QuarchPlaneResult moved = MoveIntoQuarchSet(P, pairs, opt);
+    ASSERT_TRUE(moved.success()) << "trial " << trial << ": " << moved.message;
+    EXPECT_GT(MinLmiEigenvalue(QuarchLmis(P, pairs), moved.plane), 0);
+    EXPECT_GT(MinCentreMargin(P, moved.plane), 0);
+    EXPECT_EQ(moved.min_centre_margin, MinCentreMargin(P, moved.plane));
+    EXPECT_LE(moved.plane.cwiseAbs().maxCoeff(), 1.0 + 1e-12);
+    EXPECT_NE(moved.message.find("moved by"), std::string::npos) << moved.message;
+    std::vector<Matrix34d> opposite = P;
+    opposite.push_back(-P.back());  // the same centre with the other sign
+    const QuarchPlaneResult none = MoveIntoQuarchSet(opposite, pairs, opt);
+    EXPECT_EQ(none.status, QuarchPlaneStatus::kInfeasible) << none.message;
+
+    std::vector<Matrix34d> cut = P4;
+    cut.push_back(CameraWithCentre(centre(-1e-3)));
+    const QuarchPlaneResult r = SolveQuarchLogDetSdp(cut, pairs);
+    ASSERT_TRUE(r.success()) << "trial " << trial << ": " << r.message;
+    EXPECT_GT(MinLmiEigenvalue(QuarchLmis(cut, pairs), r.plane), 0) << r.message;
+    EXPECT_GT(MinCentreMargin(cut, r.plane), 0) << r.message;
   }
 }
 
