@@ -267,15 +267,28 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
     // the box the question is homogeneous, which IsStrictlyFeasible answers on
     // a normalised slice when the plain margin problem is degenerate (no
     // strictly feasible plane: every LMI vanishes at the optimum Pi = 0).
-    SdpModel feasibility(4);
-    for (const auto& lmi : QuarchLmis(P, pairs)) feasibility.AddLmi(LmiMatrix(lmi));
-    FeasibilityOptions fo;
-    fo.sdp = options.sdp;
-    const FeasibilityResult f = IsStrictlyFeasible(feasibility, fo);
-    if (f.status == FeasibilityStatus::kNotStrictlyFeasible) {
+    // When there is one (with the centres strictly on its positive side too),
+    // it is a QUARCH plane to start from although (19) did not converge
+    // (MoveIntoQuarchSet from the solver's last iterate, which ends at the
+    // strictly feasible witness if no nearer plane passes).
+    Eigen::Vector4d last = Eigen::Vector4d::UnitW();
+    if (sdp.x.size() >= 4 && sdp.x.head<4>().allFinite() && sdp.x.head<4>().norm() > 0) {
+      last = sdp.x.head<4>();
+    }
+    const QuarchPlaneResult moved = MoveIntoQuarchSet(P, pairs, last, options);
+    if (moved.status == QuarchPlaneStatus::kInfeasible) {
       result.status = QuarchPlaneStatus::kInfeasible;
-      result.message = StrCat("QUARCH log-det SDP (19): no QUARCH plane (the LMIs are not "
-                              "strictly feasible, margin ", f.margin, ")");
+      result.message = StrCat("QUARCH log-det SDP (19): no QUARCH plane (", moved.message, ")");
+    } else if (moved.success()) {
+      result.plane = moved.plane;
+      result.min_lmi_eigenvalue = moved.min_lmi_eigenvalue;
+      result.min_centre_margin = moved.min_centre_margin;
+      result.objective = 0.0;  // (19) not solved
+      result.status = QuarchPlaneStatus::kSuccess;
+      result.message = StrCat(result.message, "; a QUARCH plane from its last iterate ",
+                              moved.message);
+    } else {
+      result.message = StrCat(result.message, "; ", moved.message);
     }
   }
   return result;

@@ -118,6 +118,33 @@ TEST(QuarchPlane, MoveIntoQuarchSetAndUncoveredViews) {
   }
 }
 
+// (19) stopped early (few solver iterations): when its last iterate is not
+// a QUARCH plane but the LMIs and the centres are strictly feasible, the
+// plane comes from the strict-feasibility witness; either way the result is
+// a QUARCH plane or a failure, never a plane outside the set.
+TEST(QuarchPlane, LogDetSolverFailureFallsBackToAFeasiblePlane) {
+  int from_witness = 0;
+  for (int trial = 0; trial < 5; ++trial) {
+    const test::ProjectiveScene ps = Scene(5, 50, 7300 + trial);
+    const std::vector<Matrix34d> P = Corrected(ps);
+    const auto pairs = ConsecutivePairsUnder120(5);
+    const auto lmis = QuarchLmis(P, pairs);
+    for (int iterations = 1; iterations <= 12; ++iterations) {
+      QuarchPlaneOptions options;
+      options.sdp.max_iterations = iterations;
+      const QuarchPlaneResult r = SolveQuarchLogDetSdp(P, pairs, options);
+      if (!r.success()) {
+        EXPECT_EQ(r.status, QuarchPlaneStatus::kSolverFailure) << r.message;
+        continue;
+      }
+      EXPECT_GT(MinLmiEigenvalue(lmis, r.plane), 0) << r.message;
+      EXPECT_GT(MinCentreMargin(P, r.plane), 0) << r.message;
+      if (r.message.find("from its last iterate") != std::string::npos) ++from_witness;
+    }
+  }
+  EXPECT_GT(from_witness, 0);
+}
+
 TEST(QuarchPlane, Infeasible) {
   SyntheticSceneOptions options;
   options.num_views = 4;
