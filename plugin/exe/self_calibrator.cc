@@ -19,6 +19,7 @@
 #include "plugin/camera_models.h"
 #include "plugin/database.h"
 #include "plugin/exe/calibrate_projective.h"
+#include "plugin/exe/projective_bundle_adjuster.h"
 #include "plugin/exe/projective_reconstructor.h"
 #include "plugin/metric_model.h"
 #include "plugin/model.h"
@@ -751,6 +752,9 @@ int RunSelfCalibrator(int argc, char** argv) {
   manager.AddDefaultOption("MetricBundleAdjustment.refine_principal_point",
                            &options.metric_ba.refine_principal_point,
                            "refine cx, cy in the metric BA (1/0)");
+  manager.AddDefaultOption("MetricBundleAdjustment.num_threads", &options.metric_ba.num_threads,
+                           "threads (-1: all cores; 1 with ProjectiveBundleAdjustment.num_threads 1: "
+                           "the same result on every run)");
   manager.AddDefaultOption("MetricBundleAdjustment.max_num_iterations",
                            &options.metric_ba.max_num_iterations,
                            "Ceres iterations per pass of the metric BA");
@@ -760,6 +764,7 @@ int RunSelfCalibrator(int argc, char** argv) {
   manager.AddDefaultOption("MetricBundleAdjustment.first_pass_function_tolerance",
                            &options.metric_ba.first_pass_function_tolerance,
                            "relative cost change that ends the robust first pass");
+  AddProjectiveBundleAdjustmentOptions(&manager, &options.projective.bundle_adjustment);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {
     RunSelfCalibratorImpl(options, std::cerr);
