@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <sstream>
@@ -638,15 +639,11 @@ bool BundleAdjustImpl(const MetricBundleAdjustmentOptions& options,
   FromPoses(poses, &r);
   {
     const std::vector<double> e = MetricReprojectionErrors(r, cam);
-    {
-      std::vector<double> in_front;
-      in_front.reserve(e.size());
-      for (double x : e) {
-        if (std::isfinite(x)) in_front.push_back(x);
-      }
-      s.first_pass_rms_px = Rms(in_front);
-      s.first_pass_num_behind = static_cast<int>(e.size() - in_front.size());
-    }
+    std::vector<double> in_front;  // the errors behind the camera are +inf
+    std::copy_if(e.begin(), e.end(), std::back_inserter(in_front),
+                 [](double x) { return std::isfinite(x); });
+    s.first_pass_rms_px = Rms(in_front);
+    s.first_pass_num_behind = static_cast<int>(e.size() - in_front.size());
     if (two_passes) {
       std::vector<char> keep(e.size());
       for (size_t k = 0; k < e.size(); ++k) keep[k] = e[k] <= options.outlier_threshold_px;

@@ -237,6 +237,13 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
   const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
   QuarchPlaneResult result;
   Finish(P_corrected, pairs, options, sdp, "QUARCH log-det SDP (19)", &result);
+  // Takes the plane MoveIntoQuarchSet found.
+  auto take = [&result](const QuarchPlaneResult& moved) {
+    result.plane = moved.plane;
+    result.min_lmi_eigenvalue = moved.min_lmi_eigenvalue;
+    result.min_centre_margin = moved.min_centre_margin;
+    result.status = QuarchPlaneStatus::kSuccess;
+  };
   if (result.status == QuarchPlaneStatus::kInfeasible &&
       result.min_lmi_eigenvalue >= -options.lmi_tolerance && !(result.min_centre_margin > 0)) {
     // log det Z keeps the optimum strictly inside the LMIs but not inside the
@@ -245,12 +252,9 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
     // camera centre on it (margin 0) although QUARCH planes exist (seen on a
     // 6-view retry window of a 150-view sequence: smallest LMI eigenvalue
     // 1e-5, centre margin -8e-17). See MoveIntoQuarchSet.
-    QuarchPlaneResult moved = MoveIntoQuarchSet(P, pairs, result.plane, options);
+    const QuarchPlaneResult moved = MoveIntoQuarchSet(P, pairs, result.plane, options);
     if (moved.success()) {
-      result.plane = moved.plane;
-      result.min_lmi_eigenvalue = moved.min_lmi_eigenvalue;
-      result.min_centre_margin = moved.min_centre_margin;
-      result.status = QuarchPlaneStatus::kSuccess;
+      take(moved);
       result.message = StrCat("QUARCH log-det SDP (19): QUARCH plane, objective ", result.objective,
                               " (", sdp.iterations, " iterations); ", moved.message);
     } else if (moved.status == QuarchPlaneStatus::kInfeasible) {
@@ -280,11 +284,8 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
       result.status = QuarchPlaneStatus::kInfeasible;
       result.message = StrCat("QUARCH log-det SDP (19): no QUARCH plane (", moved.message, ")");
     } else if (moved.success()) {
-      result.plane = moved.plane;
-      result.min_lmi_eigenvalue = moved.min_lmi_eigenvalue;
-      result.min_centre_margin = moved.min_centre_margin;
+      take(moved);
       result.objective = 0.0;  // (19) not solved
-      result.status = QuarchPlaneStatus::kSuccess;
       result.message = StrCat(result.message, "; a QUARCH plane from its last iterate ",
                               moved.message);
     } else {

@@ -82,8 +82,9 @@ struct SelfCalibratorOptions {
   // it (calib/metric_registration.h: ViewAgreesWithK), retry with the plane
   // and the DIAC from windows of this many views along the projective
   // registration order (the first window is the best determined; drift grows
-  // along it), every view still upgraded, and keep the candidate whose K the
-  // most upgraded views agree with. 0: no retry.
+  // along it), every view still upgraded, and keep the candidate of lowest
+  // agreement cost (calib/metric_registration.h: ViewAgreementCost). 0: no
+  // retry.
   int retry_calibration_views = 6;
   double retry_min_agreeing_fraction = 0.5;
   ProjectiveReconstructorOptions projective;
