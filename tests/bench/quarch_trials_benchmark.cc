@@ -17,6 +17,8 @@
 //       [--first T] [--verbose 1] [--quiet 1 (summary only)]
 //       [--candidates 1 (the multistart's minima: cost, K, points behind)]
 //       [--frame none|orth|points (reconstruction's frame changed first)]
+//       [--translation_perturbation R (the cameras' random translation, as
+//        quarch_benchmark's; default 0.1)]
 //       [--ref2_lambda L (count trials where the reference LM with initial
 //        lambda L reaches another minimum)]
 // Variant modifiers (':'-separated after the method): 17 (SDP (17) start),
@@ -145,6 +147,7 @@ int Run(int argc, char** argv) {
   // A second reference: the same LM from the true plane with this initial
   // lambda (0: none); trials where the two references differ are counted.
   double ref2_lambda = 0.0;
+  double translation_perturbation = SyntheticSceneOptions().translation_perturbation;
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") views = std::stoi(v);
@@ -156,6 +159,7 @@ int Run(int argc, char** argv) {
     else if (k == "--verbose") verbose = std::stoi(v) != 0;
     else if (k == "--frame") frame = v;
     else if (k == "--ref2_lambda") ref2_lambda = std::stod(v);
+    else if (k == "--translation_perturbation") translation_perturbation = std::stod(v);
     else if (k == "--quiet") quiet = std::stoi(v) != 0;
     else if (k == "--candidates") candidates = std::stoi(v) != 0;
     else {
@@ -166,7 +170,7 @@ int Run(int argc, char** argv) {
   std::vector<int> same_count(variants.size(), 0);
   int n = 0, ref_disagree = 0;
   for (int t = first; t < first + trials; ++t) {
-    SyntheticProjectiveInstance inst = MakeSyntheticProjectiveInstance(views, sigma, seed, t);
+    SyntheticProjectiveInstance inst = MakeSyntheticProjectiveInstance(views, sigma, seed, t, translation_perturbation);
     if (!inst.ok) continue;
     if (frame != "none") {
       Eigen::Matrix4d G = Eigen::Matrix4d::Identity();
