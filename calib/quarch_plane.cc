@@ -17,6 +17,14 @@ AffineMatrix LmiMatrix(const Lmi2& lmi) {
   return M;
 }
 
+// The centre inequality C~_l' Pi / ||C~_l|| >= 0 of (17) / (19) for camera P
+// (its algebraic null space C~_l, normalised).
+AffineExpr CentreInequality(const Matrix34d& P) {
+  const Eigen::Vector4d C = AlgebraicNullSpace(P);
+  THROW_CHECK_GT(C.norm(), 0.0);
+  return AffineExpr::Dot(C / C.norm(), 0);
+}
+
 void Finish(const std::vector<Matrix34d>& P, const std::vector<OrientedPair>& pairs,
             const QuarchPlaneOptions& options, const SdpResult& sdp, const char* name,
             QuarchPlaneResult* result) {
@@ -106,9 +114,7 @@ QuarchPlaneResult SolveQuarchMaxMarginSdp(const std::vector<Matrix34d>& P_correc
   THROW_CHECK(options.Check()) << "invalid QuarchPlaneOptions";
   SdpModel model(5);  // Pi (0..3), delta (4)
   for (const auto& P : P_corrected) {
-    const Eigen::Vector4d C = AlgebraicNullSpace(P);
-    THROW_CHECK_GT(C.norm(), 0.0);
-    model.AddLinearInequality(AffineExpr::Dot(C / C.norm(), 0) - AffineExpr::Var(4));
+    model.AddLinearInequality(CentreInequality(P) - AffineExpr::Var(4));
   }
   for (int k = 0; k < 4; ++k) model.AddBounds(k, -1.0, 1.0);
   for (const auto& lmi : QuarchLmis(P_corrected, pairs)) model.AddLmi(LmiMatrix(lmi));
@@ -142,11 +148,7 @@ QuarchPlaneResult MoveIntoQuarchSet(const std::vector<Matrix34d>& P,
   SdpModel feasibility(4);
   const std::vector<Lmi2> lmis = QuarchLmis(P, pairs);
   for (const auto& lmi : lmis) feasibility.AddLmi(LmiMatrix(lmi));
-  for (const auto& Pi : P) {
-    const Eigen::Vector4d C = AlgebraicNullSpace(Pi);
-    THROW_CHECK_GT(C.norm(), 0.0);
-    feasibility.AddLinearInequality(AffineExpr::Dot(C / C.norm(), 0));
-  }
+  for (const auto& Pi : P) feasibility.AddLinearInequality(CentreInequality(Pi));
   FeasibilityOptions fo;
   fo.sdp = options.sdp;
   const FeasibilityResult f = IsStrictlyFeasible(feasibility, fo);
@@ -228,9 +230,7 @@ QuarchPlaneResult SolveQuarchLogDetSdp(const std::vector<Matrix34d>& P_corrected
     covered.insert(lmi.j);
   }
   for (int l = 0; l < static_cast<int>(P.size()); ++l) {
-    if (covered.count(l)) continue;
-    const Eigen::Vector4d C = AlgebraicNullSpace(P[l]);
-    model.AddLinearInequality(AffineExpr::Dot(C / C.norm(), 0));
+    if (!covered.count(l)) model.AddLinearInequality(CentreInequality(P[l]));
   }
   model.AddLmi(Z);
   model.MaximizeLogDet(Z);
