@@ -38,23 +38,23 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
   std::vector<int> start(m + 1, 0);
   std::vector<std::pair<int, int>> flat;
   {
-    std::vector<std::pair<int, int>> signs;  // (point, view) of the nonzero signs
-    std::vector<int> value;
+    struct DepthSign {
+      int point, view, sign;  // sign nonzero
+    };
+    std::vector<DepthSign> signs;
     signs.reserve(observations.size());
-    value.reserve(observations.size());
     for (const auto& obs : observations) {
       THROW_CHECK(obs.view >= 0 && obs.view < n && obs.point >= 0 && obs.point < m)
           << "observation out of range: view " << obs.view << ", point " << obs.point;
       const int sg = Sign(P[obs.view].row(2).dot(points[obs.point]));
       if (sg == 0) continue;
       ++start[obs.point + 1];
-      signs.emplace_back(obs.point, obs.view);
-      value.push_back(sg);
+      signs.push_back({obs.point, obs.view, sg});
     }
     for (int p = 0; p < m; ++p) start[p + 1] += start[p];
     flat.resize(signs.size());
     std::vector<int> next(start.begin(), start.end() - 1);
-    for (size_t k = 0; k < signs.size(); ++k) flat[next[signs[k].first]++] = {signs[k].second, value[k]};
+    for (const DepthSign& d : signs) flat[next[d.point]++] = {d.view, d.sign};
     for (int p = 0; p < m; ++p) std::sort(flat.begin() + start[p], flat.begin() + start[p + 1]);
   }
 
@@ -64,31 +64,24 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
   // views, in a map beyond.
   constexpr int kMaxDenseViews = 1024;
   const bool dense = n <= kMaxDenseViews;
-  std::vector<int> balance(dense ? static_cast<size_t>(n) * n : 0, 0);
-  std::vector<int> count(balance.size(), 0);
-  std::map<std::pair<int, int>, std::pair<int, int>> votes;  // sparse: (balance, count)
+  struct Votes {
+    int balance = 0;  // agree - disagree
+    int count = 0;    // points
+  };
+  std::vector<Votes> table(dense ? static_cast<size_t>(n) * n : 0);
+  std::map<std::pair<int, int>, Votes> votes;  // sparse
   for (int p = 0; p < m; ++p) {
     const std::pair<int, int>* views = flat.data() + start[p];
     const int k = start[p + 1] - start[p];
     for (int a = 0; a < k; ++a) {
       const int i = views[a].first, sa = views[a].second;
-      if (dense) {
-        int* brow = balance.data() + static_cast<size_t>(i) * n;
-        int* crow = count.data() + static_cast<size_t>(i) * n;
-        for (int b = a + 1; b < k; ++b) {
-          const int j = views[b].first;
-          if (j == i) continue;  // the same view twice
-          brow[j] += sa * views[b].second;
-          crow[j] += 1;
-        }
-      } else {
-        for (int b = a + 1; b < k; ++b) {
-          const int j = views[b].first;
-          if (j == i) continue;
-          auto& v = votes[{i, j}];
-          v.first += sa * views[b].second;
-          v.second += 1;
-        }
+      Votes* row = dense ? table.data() + static_cast<size_t>(i) * n : nullptr;
+      for (int b = a + 1; b < k; ++b) {
+        const int j = views[b].first;
+        if (j == i) continue;  // the same view twice
+        Votes& v = dense ? row[j] : votes[{i, j}];
+        v.balance += sa * views[b].second;
+        v.count += 1;
       }
     }
   }
@@ -96,12 +89,12 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
   if (dense) {
     for (int i = 0; i < n; ++i) {
       for (int j = i + 1; j < n; ++j) {
-        const size_t k = static_cast<size_t>(i) * n + j;
-        if (count[k] > 0) pairs.emplace_back(i, j, balance[k], count[k]);
+        const Votes& v = table[static_cast<size_t>(i) * n + j];
+        if (v.count > 0) pairs.emplace_back(i, j, v.balance, v.count);
       }
     }
   } else {
-    for (const auto& [pair, v] : votes) pairs.emplace_back(pair.first, pair.second, v.first, v.second);
+    for (const auto& [pair, v] : votes) pairs.emplace_back(pair.first, pair.second, v.balance, v.count);
   }
 
   // Maximum spanning tree (Prim) over the pairs, weighted by the margin.

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdlib>
+
 #include "calib/horopter.h"
 #include "tests/calib/projective_scene.h"
 
@@ -73,6 +76,30 @@ TEST(SignCorrection, RobustToAFewPointsWithWrongDepthSigns) {
       EXPECT_EQ(d > 0 ? 1 : -1, side) << "trial " << trial << " view " << i;
     }
   }
+}
+
+// More views than the dense vote table takes (kMaxDenseViews = 1024 in
+// sign_correction.cc): the votes go to the sparse map. A chain of 1100 views,
+// each point seen by the views within 3 of its home view (random signs of
+// cameras and points, from MakeProjectiveScene).
+TEST(SignCorrection, LongChainUsesTheSparseVotes) {
+  SyntheticSceneOptions options;
+  options.num_views = 1100;
+  options.num_points = 2200;
+  options.clip_to_image = false;
+  options.seed = 11;
+  test::ProjectiveScene ps = test::MakeProjectiveScene(options);
+  auto& obs = ps.reconstruction.observations;
+  obs.erase(std::remove_if(obs.begin(), obs.end(),
+                           [&](const auto& o) {
+                             const int home = o.point * options.num_views / options.num_points;
+                             return std::abs(o.view - home) > 3;
+                           }),
+            obs.end());
+  const SignCorrectionResult r = CorrectSigns(ps.reconstruction);
+  ExpectCentresOnOneSide(ps, r);
+  EXPECT_EQ(r.num_inconsistent_votes, 0);
+  EXPECT_EQ(r.num_tree_edges, options.num_views - 1);
 }
 
 TEST(SignCorrection, DisconnectedViewsFail) {
