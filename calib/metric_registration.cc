@@ -251,14 +251,29 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
   }
   // The resected views' observations that disagree with their pose (never
   // verified: e.g. the keypoints of an image the projective front end left
-  // out) would only slow the bundle adjustment's robust pass down.
+  // out) would only slow the bundle adjustment's robust pass down. So would
+  // the points that no two registered views triangulate: they keep their
+  // upgraded position, which on a reconstruction that drifts along a chain is
+  // off by up to thousands of pixels far from the anchor (seen on a 150-view
+  // sequence: ~2000 such observations > 1000 px, the robust pass then ran to
+  // its iteration limit pulling them in); their observations are dropped,
+  // unless a view that could not be resected sees the point (its decomposed
+  // pose is left to the bundle adjustment, with all its observations).
   {
     std::vector<char> resected(n, 0);
     for (int v : summary.resected_views) resected[v] = 1;
+    std::vector<char> seen_by_unregistered(r->num_points(), 0);
+    for (const auto& o : r->observations) {
+      if (!registered[o.view]) seen_by_unregistered[o.point] = 1;
+    }
     std::vector<ProjectiveObservation> kept;
     kept.reserve(r->observations.size());
     for (const auto& o : r->observations) {
-      if (resected[o.view] && known[o.point]) {
+      if (!known[o.point] && !seen_by_unregistered[o.point]) {
+        ++summary.num_untriangulated_observations_removed;
+        continue;
+      }
+      if (resected[o.view]) {
         double depth = 0;
         const double e = Error(K, r->views[o.view], r->points[o.point], o.xy, &depth);
         if (!(depth > 0) || !(e <= options.max_reprojection_error_px)) {
@@ -282,7 +297,9 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
                            summary.failed_views.size(), " kept as decomposed; ",
                            summary.num_points_triangulated, " points triangulated, ",
                            summary.num_observations_removed,
-                           " observations of the re-registered views removed (off their pose)");
+                           " observations of the re-registered views removed (off their pose), ",
+                           summary.num_untriangulated_observations_removed,
+                           " observations of points no two registered views triangulate removed");
   return summary;
 }
 

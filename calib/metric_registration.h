@@ -20,7 +20,11 @@
 //     resected by OpenCV's solvePnPRansac with K (a minimal solver in RANSAC,
 //     then Levenberg-Marquardt on the inliers), and the points it makes
 //     triangulable are triangulated.
-//  4. the re-registered views' observations off their new pose are removed.
+//  4. the re-registered views' observations off their new pose are removed,
+//     and so are the observations of points that no two registered views
+//     triangulate (unless a view that could not be resected sees them): they
+//     keep their upgraded position, which is off where the reconstruction
+//     drifted.
 // Views that cannot be resected keep their decomposed pose (the bundle
 // adjustment's outlier removal then decides), and are reported.
 #pragma once
@@ -61,6 +65,10 @@ struct MetricRegistrationSummary {
   // Observations of re-registered views farther than max_reprojection_error_px
   // from their point (or behind), removed.
   int num_observations_removed = 0;
+  // Observations of points not triangulated from the registered views (fewer
+  // than two of them agree on a position) and seen by no unregistered view,
+  // removed.
+  int num_untriangulated_observations_removed = 0;
   std::string seed_bundle_adjustment;  // its summary, when run
   std::string message;
 };

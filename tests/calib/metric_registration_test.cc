@@ -60,6 +60,44 @@ TEST(MetricRegistration, ReRegistersTheViewsThatDisagreeWithK) {
   }
 }
 
+// Points that no two registered views triangulate keep their upgraded
+// position, far off where a reconstruction drifted: their observations are
+// removed (and counted), the other points' kept. Here 10 extra points with a
+// position 100 units away, seen by three seed views at random image
+// positions (no 3D point fits them).
+TEST(MetricRegistration, RemovesTheObservationsOfUntriangulatedPoints) {
+  const SyntheticScene s = Scene(8, 0.0, 3);
+  MetricReconstruction r = test::TrueMetricReconstruction(s);
+  std::vector<Eigen::Matrix3d> view_K(8, s.K);
+  view_K[6](0, 0) *= 0.5;  // one view to re-register
+  r.views[6].t += Eigen::Vector3d(0.5, -0.3, 0.2);
+  const int num_true_points = r.num_points();
+  const size_t num_true_observations = r.observations.size();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int k = 0; k < 10; ++k) {
+    r.points.push_back(Eigen::Vector3d(100.0, 100.0, 100.0));
+    for (int view : {0, 2, 4}) {
+      ProjectiveObservation o;
+      o.view = view;
+      o.point = num_true_points + k;
+      o.xy = Eigen::Vector2d(u(rng) * s.width, u(rng) * s.height);
+      r.observations.push_back(o);
+    }
+  }
+  Eigen::Matrix3d K_out;
+  const MetricRegistrationSummary summary =
+      RegisterInconsistentViews(s.K, view_K, Options(), s.width, s.height, &r, &K_out);
+  EXPECT_EQ(summary.resected_views, (std::vector<int>{6})) << summary.message;
+  EXPECT_EQ(summary.num_untriangulated_observations_removed, 30) << summary.message;
+  EXPECT_EQ(summary.num_observations_removed, 0) << summary.message;
+  EXPECT_EQ(r.observations.size(), num_true_observations);
+  for (const auto& o : r.observations) EXPECT_LT(o.point, num_true_points);
+  EXPECT_NE(summary.message.find("30 observations of points no two registered views triangulate"),
+            std::string::npos)
+      << summary.message;
+}
+
 TEST(MetricRegistration, NothingToDoOrTooFewSeeds) {
   const SyntheticScene s = Scene(6, 0.5, 4);
   MetricReconstruction r = test::TrueMetricReconstruction(s);
