@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <iostream>
+#include <string>
+#include <vector>
 
 #include "calib/util/bundle_adjustment_solver_options.h"
 #include "calib/util/check.h"
@@ -15,8 +17,47 @@ namespace quarch {
 
 bool ProjectiveBundleAdjustmentOptions::Check() const {
   return loss_scale_px > 0 && max_num_iterations >= 0 && function_tolerance >= 0 &&
-         gradient_tolerance >= 0 && parameter_tolerance >= 0 && max_views_sparse_schur >= 0;
+         gradient_tolerance >= 0 && parameter_tolerance >= 0 && max_views_sparse_schur >= 0 &&
+         slow_progress_iterations >= 1;
 }
+
+namespace {
+
+// The slow-progress stopping rule (ProjectiveBundleAdjustmentOptions): the
+// cost of the current iterate (rejected steps leave it unchanged; Ceres
+// reports their trial cost) has fallen by less than `tolerance` relative to
+// it over the last `window` iterations. Records why it stopped.
+class SlowProgressStop : public ceres::IterationCallback {
+ public:
+  SlowProgressStop(int window, double tolerance) : window_(window), tolerance_(tolerance) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (s.iteration == 0 || s.step_is_successful || costs_.empty()) {
+      current_ = s.cost;
+    }
+    costs_.push_back(current_);
+    const int k = static_cast<int>(costs_.size()) - 1;
+    if (tolerance_ > 0 && k >= window_) {
+      const double decrease = (costs_[k - window_] - current_) / std::max(current_, 1e-300);
+      if (decrease < tolerance_) {
+        message_ = StrCat("Slow progress: the cost fell by ", decrease, " (relative) over the last ",
+                          window_, " iterations < ", tolerance_, ".");
+        return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+      }
+    }
+    return ceres::SOLVER_CONTINUE;
+  }
+  // Empty unless the rule stopped the solve.
+  const std::string& message() const { return message_; }
+
+ private:
+  const int window_;
+  const double tolerance_;
+  double current_ = 0.0;
+  std::vector<double> costs_;
+  std::string message_;
+};
+
+}  // namespace
 
 std::string ProjectiveBundleAdjustmentSummary::Summary() const {
   return StrCat("projective BA: RMS ", initial_rms_px, " -> ", first_pass_rms_px, " -> ",
@@ -102,11 +143,17 @@ bool RunProjectiveBundleAdjustmentPass(const ProjectiveBundleAdjustmentOptions& 
   settings.num_threads = options.num_threads;
   settings.verbose = options.verbose;
   ceres::Solver::Options so = BundleAdjustmentSolverOptions(settings, ordering);
+  SlowProgressStop slow_progress(options.slow_progress_iterations, options.slow_progress_tolerance);
+  so.callbacks.push_back(&slow_progress);
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   if (options.verbose) std::cout << summary.FullReport() << std::endl;
   if (iterations) *iterations = static_cast<int>(summary.iterations.size());
-  if (message) *message = summary.message;
+  if (message) {
+    *message = summary.termination_type == ceres::USER_SUCCESS && !slow_progress.message().empty()
+                   ? slow_progress.message()
+                   : summary.message;
+  }
   const bool usable = summary.IsSolutionUsable();
   for (int i = 0; i < m; ++i) {
     // Back to pixels and the input frame (the initial cameras if unusable).

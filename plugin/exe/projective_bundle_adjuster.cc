@@ -58,6 +58,13 @@ void AddProjectiveBundleAdjustmentOptions(OptionManager* manager,
                             "(<= 0: no removal, one pass)");
   manager->AddDefaultOption("ProjectiveBundleAdjustment.max_num_iterations",
                             &ba->max_num_iterations, "Ceres iterations per pass");
+  manager->AddDefaultOption("ProjectiveBundleAdjustment.slow_progress_tolerance",
+                            &ba->slow_progress_tolerance,
+                            "a pass also stops when its cost fell by less than this (relative) "
+                            "over the last slow_progress_iterations iterations (<= 0: off)");
+  manager->AddDefaultOption("ProjectiveBundleAdjustment.slow_progress_iterations",
+                            &ba->slow_progress_iterations,
+                            "the window of the slow-progress stop, iterations (>= 1)");
   manager->AddDefaultOption("ProjectiveBundleAdjustment.num_threads", &ba->num_threads,
                             "threads (-1: all cores)");
   manager->AddDefaultOption("ProjectiveBundleAdjustment.verbose", &ba->verbose,

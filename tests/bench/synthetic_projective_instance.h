@@ -66,6 +66,7 @@ inline SyntheticProjectiveInstance MakeSyntheticProjectiveInstance(
   ba.loss = ProjectiveBundleAdjustmentOptions::Loss::kTrivial;
   ba.outlier_threshold_px = 0;  // keep every point: indices stay the truth's
   ba.num_threads = 1;
+  ba.slow_progress_tolerance = 0;  // to convergence, as the protocol's instances always were
   ProjectiveBundleAdjustmentSummary bs;
   if (sigma > 0 && !ProjectiveBundleAdjust(ba, &rec, &bs)) return inst;
   inst.ok = rec.num_points() == scene.num_points();

@@ -145,6 +145,34 @@ TEST(ProjectiveBundleAdjustment, NoisyDataReachesTheMaximumLikelihood) {
   EXPECT_NEAR(summary.final_rms_px, ml_summary.final_rms_px, 1e-4 * ml_summary.final_rms_px);
 }
 
+// The slow-progress stop: with a tolerance no iterate near the minimum can
+// meet (90 % over 2 iterations) both passes stop after a few iterations and
+// say why; off (0), they run to Ceres' own tolerances.
+TEST(ProjectiveBundleAdjustment, SlowProgressStopsAPass) {
+  const SyntheticScene s = Scene(6, 200, 1.0, 6);
+  const ProjectiveReconstruction start = Perturbed(s, 1.0, 7);
+  ProjectiveBundleAdjustmentOptions o = Options();
+  o.slow_progress_iterations = 2;
+  o.slow_progress_tolerance = 0.9;
+  ProjectiveReconstruction r = start;
+  ProjectiveBundleAdjustmentSummary summary;
+  ASSERT_TRUE(ProjectiveBundleAdjust(o, &r, &summary)) << summary.message;
+  EXPECT_NE(summary.message.find("pass 1: Slow progress"), std::string::npos) << summary.message;
+  EXPECT_NE(summary.message.find("pass 2: Slow progress"), std::string::npos) << summary.message;
+  EXPECT_LE(summary.num_iterations, 2 * 8) << summary.message;
+  EXPECT_LT(summary.final_rms_px, summary.initial_rms_px);
+  o.slow_progress_tolerance = 0;
+  r = start;
+  ProjectiveBundleAdjustmentSummary full;
+  ASSERT_TRUE(ProjectiveBundleAdjust(o, &r, &full)) << full.message;
+  EXPECT_EQ(full.message.find("Slow progress"), std::string::npos) << full.message;
+  EXPECT_GT(full.num_iterations, summary.num_iterations);
+  EXPECT_NEAR(full.final_rms_px, summary.final_rms_px, 1e-3 * full.final_rms_px);
+  ProjectiveBundleAdjustmentOptions bad = Options();
+  bad.slow_progress_iterations = 0;
+  EXPECT_FALSE(bad.Check());
+}
+
 TEST(ProjectiveBundleAdjustment, RemovesOutliers) {
   const SyntheticScene s = Scene(6, 200, 1.0, 8);
   ProjectiveReconstruction ml = test::TruthReconstruction(s);
