@@ -24,23 +24,22 @@ bool ProjectiveBundleAdjustmentOptions::Check() const {
 namespace {
 
 // The slow-progress stopping rule (ProjectiveBundleAdjustmentOptions): the
-// cost of the current iterate (rejected steps leave it unchanged; Ceres
-// reports their trial cost) has fallen by less than `tolerance` relative to
-// it over the last `window` iterations. Records why it stopped.
+// cost has fallen by less than `tolerance`, relative to it, over the last
+// `window` accepted steps (rejected steps leave the iterate unchanged and do
+// not count, so a run of them while the trust region shrinks cannot stop the
+// solve; Ceres reports their trial cost). Records why it stopped.
 class SlowProgressStop : public ceres::IterationCallback {
  public:
   SlowProgressStop(int window, double tolerance) : window_(window), tolerance_(tolerance) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-    if (s.iteration == 0 || s.step_is_successful || costs_.empty()) {
-      current_ = s.cost;
-    }
-    costs_.push_back(current_);
+    if (s.iteration != 0 && !s.step_is_successful) return ceres::SOLVER_CONTINUE;
+    costs_.push_back(s.cost);
     const int k = static_cast<int>(costs_.size()) - 1;
     if (tolerance_ > 0 && k >= window_) {
-      const double decrease = (costs_[k - window_] - current_) / std::max(current_, 1e-300);
+      const double decrease = (costs_[k - window_] - s.cost) / std::max(s.cost, 1e-300);
       if (decrease < tolerance_) {
         message_ = StrCat("Slow progress: the cost fell by ", decrease, " (relative) over the last ",
-                          window_, " iterations < ", tolerance_, ".");
+                          window_, " accepted steps < ", tolerance_, ".");
         return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
       }
     }
@@ -52,8 +51,7 @@ class SlowProgressStop : public ceres::IterationCallback {
  private:
   const int window_;
   const double tolerance_;
-  double current_ = 0.0;
-  std::vector<double> costs_;
+  std::vector<double> costs_;  // after iteration 0 and each accepted step
   std::string message_;
 };
 

@@ -36,7 +36,7 @@ struct ProjectiveBundleAdjustmentOptions {
   double parameter_tolerance = 1e-10;
   // Each pass also stops when its cost fell by less than
   // slow_progress_tolerance (relative) over the last slow_progress_iterations
-  // iterations: on long chains that drift, Levenberg-Marquardt creeps along
+  // accepted steps: on long chains that drift, Levenberg-Marquardt creeps along
   // nearly flat directions for its whole iteration budget (a 150-view
   // sequence: 2 % of the cost over iterations 2-100 of each pass, half of
   // the whole self-calibration's time, the final metric K the same to 0.01 px

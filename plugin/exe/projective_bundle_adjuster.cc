@@ -61,10 +61,10 @@ void AddProjectiveBundleAdjustmentOptions(OptionManager* manager,
   manager->AddDefaultOption("ProjectiveBundleAdjustment.slow_progress_tolerance",
                             &ba->slow_progress_tolerance,
                             "a pass also stops when its cost fell by less than this (relative) "
-                            "over the last slow_progress_iterations iterations (<= 0: off)");
+                            "over the last slow_progress_iterations accepted steps (<= 0: off)");
   manager->AddDefaultOption("ProjectiveBundleAdjustment.slow_progress_iterations",
                             &ba->slow_progress_iterations,
-                            "the window of the slow-progress stop, iterations (>= 1)");
+                            "the window of the slow-progress stop, accepted steps (>= 1)");
   manager->AddDefaultOption("ProjectiveBundleAdjustment.num_threads", &ba->num_threads,
                             "threads (-1: all cores)");
   manager->AddDefaultOption("ProjectiveBundleAdjustment.verbose", &ba->verbose,
