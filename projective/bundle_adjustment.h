@@ -39,9 +39,10 @@ struct ProjectiveBundleAdjustmentOptions {
   // accepted steps: on long chains that drift, Levenberg-Marquardt creeps along
   // nearly flat directions for its whole iteration budget (a 150-view
   // sequence: 2 % of the cost over iterations 2-100 of each pass, half of
-  // the whole self-calibration's time, the final metric K the same to 0.01 px
-  // when both passes stopped at 20). 0.1 % over 10 iterations is an RMS
-  // change of 0.05 %. slow_progress_tolerance <= 0: off.
+  // the whole self-calibration's time; with this stop 39-61 iterations in
+  // all, the final metric K the same to 0.01 px). 0.1 % of the cost over 10
+  // accepted steps is an RMS change of 0.05 %. slow_progress_tolerance <= 0:
+  // off.
   int slow_progress_iterations = 10;
   double slow_progress_tolerance = 1e-3;
   // <= 0: std::thread::hardware_concurrency().

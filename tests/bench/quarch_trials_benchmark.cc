@@ -170,7 +170,8 @@ int Run(int argc, char** argv) {
   std::vector<int> same_count(variants.size(), 0);
   int n = 0, ref_disagree = 0;
   for (int t = first; t < first + trials; ++t) {
-    SyntheticProjectiveInstance inst = MakeSyntheticProjectiveInstance(views, sigma, seed, t, translation_perturbation);
+    SyntheticProjectiveInstance inst =
+        MakeSyntheticProjectiveInstance(views, sigma, seed, t, translation_perturbation);
     if (!inst.ok) continue;
     if (frame != "none") {
       Eigen::Matrix4d G = Eigen::Matrix4d::Identity();
