@@ -518,7 +518,7 @@ FeasibilityResult IsStrictlyFeasible(const SdpModel& model, const FeasibilityOpt
     // strictly feasible; when the slice is empty (the sum vanishes
     // identically) no x is. The margin reported for "not strictly feasible"
     // is the one of the problem as posed, 0 (at x = 0).
-    SdpModel slice = MarginModel(model, options);
+    SdpModel slice = fm;  // the margin problem above, plus the slice's equality
     AffineExpr sum;
     for (int k = 0; k < model.num_lmis(); ++k) {
       const AffineMatrix& F = model.lmi(k);

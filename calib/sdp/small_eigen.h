@@ -18,6 +18,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 
 #include <Eigen/Core>
 
@@ -105,7 +106,7 @@ bool SymmetricEigenFixed(const Eigen::Matrix<double, N, N>& A, Eigen::Matrix<dou
     for (int j = 0; j < N; ++j) a[i][j] = 0.5 * (A(i, j) + A(j, i));
   }
   TridiagonalizeFixed<N>(a, d, e, q, vectors);
-  constexpr double kEps = 1.1102230246251565e-16;  // unit roundoff
+  constexpr double kEps = 0.5 * std::numeric_limits<double>::epsilon();  // unit roundoff
   int end = N - 1;
   for (int steps = 0; end > 0; ++steps) {
     for (int i = 0; i < end; ++i) {
