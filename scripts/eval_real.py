@@ -8,6 +8,10 @@ format of ../shared/data/README.md), this
   2. runs `quarch self_calibrator` with every method, each on its own copy of
      the database (the cached one is never modified);
   3. runs `colmap mapper` on another copy;
+  4. with --ba_from_truth: `colmap bundle_adjuster` on each quarch model with
+     the camera set to the true K (the reprojection-error minimum nearest the
+     truth, on the same tracks: where our K lands on it, the remaining error
+     is the data's, not the self-calibration's);
 and prints and saves (markdown and JSON) per method: df = |fx - fx_gt| +
 |fy - fy_gt|, duv = |u0 - u0_gt| + |v0 - v0_gt|, dskew = |skew|, the RMS error of
 the camera centres after the best similarity alignment to the true ones (in the
@@ -112,6 +116,29 @@ def errors(K, Kgt):
     }
 
 
+def ba_from_truth(colmap, model, Kgt, work, log):
+    """K after `colmap bundle_adjuster` (focal lengths, principal point and
+    distortion refined) on `model` with its camera set to Kgt, or None."""
+    import pycolmap
+    rec = pycolmap.Reconstruction(model)
+    for cam in rec.cameras.values():
+        cam.focal_length_x, cam.focal_length_y = float(Kgt[0, 0]), float(Kgt[1, 1])
+        cam.principal_point_x, cam.principal_point_y = float(Kgt[0, 2]), float(Kgt[1, 2])
+    start, out = os.path.join(work, "start"), os.path.join(work, "adjusted")
+    for d in (start, out):
+        shutil.rmtree(d, ignore_errors=True)
+        os.makedirs(d)
+    rec.write(start)
+    rc, seconds = run([colmap, "bundle_adjuster", "--input_path", start, "--output_path", out,
+                       "--BundleAdjustment.refine_focal_length", "1",
+                       "--BundleAdjustment.refine_principal_point", "1",
+                       "--BundleAdjustment.refine_extra_params", "1",
+                       "--BundleAdjustment.max_num_iterations", "200"], log)
+    if rc:
+        return None, seconds
+    return read_model(out)[0], seconds
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--image_path", required=True)
@@ -124,6 +151,8 @@ def main():
                    help="COLMAP camera model of the database (feature_extractor's "
                         "--ImageReader.camera_model), e.g. SIMPLE_RADIAL for distorted images")
     p.add_argument("--no_mapper", action="store_true", help="skip colmap mapper")
+    p.add_argument("--ba_from_truth", action="store_true",
+                   help="also run colmap bundle_adjuster on each quarch model from the true K")
     p.add_argument("--build_dir", default=os.environ.get("QUARCH_BUILD_DIR", os.path.join(ROOT, "build")))
     p.add_argument("--max_image_size", type=int, default=0,
                    help="SiftExtraction.max_image_size (0: COLMAP's default)")
@@ -197,6 +226,21 @@ def main():
                 row["error"] = [l for l in f.read().splitlines() if l.startswith("ERROR")][-1:]
         rows.append(row)
 
+    if args.ba_from_truth:
+        for row in [r for r in rows if r["method"] != "colmap_mapper" and "df" in r]:
+            K, seconds = ba_from_truth(colmap, os.path.join(args.work_dir, row["method"]), Kgt,
+                                       os.path.join(args.work_dir, f"{row['method']}_from_truth"),
+                                       os.path.join(args.work_dir, f"{row['method']}_from_truth.log"))
+            if K is None:
+                print(f"WARNING: bundle_adjuster from the true K failed on {row['method']}'s model")
+                continue
+            ours = np.array([[row["fx"], row["skew"], row["cx"]], [0, row["fy"], row["cy"]], [0, 0, 1]])
+            truth_ba = errors(K, Kgt)
+            # How far our K is from the minimum the true K leads to.
+            truth_ba["distance_to_ours"] = errors(ours, K)
+            rows.append({"method": f"{row['method']}: bundle_adjuster from true K", "seconds": seconds,
+                         "ok": True, "registered": row["registered"], "centre_rms": None, **truth_ba})
+
     for row in rows:
         if mapper_seconds:
             row["time_ratio_vs_mapper"] = row["seconds"] / mapper_seconds
@@ -205,17 +249,22 @@ def main():
              f"ground truth: fx {Kgt[0, 0]:.2f} fy {Kgt[1, 1]:.2f} cx {Kgt[0, 2]:.2f} cy {Kgt[1, 2]:.2f}", "",
              "| method | df | duv | dskew | self-calibrated df / duv / dskew | centre RMS | views | time (s) | time / mapper |",
              "|---|---|---|---|---|---|---|---|---|"]
+    notes = []
     for r in rows:
         if "df" not in r:
             lines.append(f"| {r['method']} | failed: {' '.join(r.get('error', []))} | | | | | | {r['seconds']:.1f} | |")
             continue
+        if "distance_to_ours" in r:
+            d = r["distance_to_ours"]
+            notes.append(f"{r['method']}: our K is {d['df']:.2f} (focal) / {d['duv']:.2f} (principal point) px "
+                         "from the K it converges to")
         sc = r.get("self_calibrated")
         sc_text = f"{sc['df']:.2f} / {sc['duv']:.2f} / {sc['dskew']:.2f}" if sc else "-"
         cr = f"{r['centre_rms']:.4f}" if r.get("centre_rms") is not None else "-"
         ratio = f"{r['time_ratio_vs_mapper']:.2f}" if "time_ratio_vs_mapper" in r else "-"
         lines.append(f"| {r['method']} | {r['df']:.2f} | {r['duv']:.2f} | {r['dskew']:.2f} | {sc_text} | {cr} | "
                      f"{r['registered']} | {r['seconds']:.1f} | {ratio} |")
-    text = "\n".join(lines) + "\n"
+    text = "\n".join(lines + ([""] + notes if notes else [])) + "\n"
     print(text)
     with open(out + ".md", "w") as f:
         f.write(text)
