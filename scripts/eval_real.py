@@ -242,7 +242,7 @@ def main():
                          "ok": True, "registered": row["registered"], "centre_rms": None, **truth_ba})
 
     for row in rows:
-        if mapper_seconds:
+        if mapper_seconds and "distance_to_ours" not in row:  # (a BA alone: no ratio)
             row["time_ratio_vs_mapper"] = row["seconds"] / mapper_seconds
 
     lines = [f"# {args.image_path}", "",
