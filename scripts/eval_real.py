@@ -122,7 +122,10 @@ def ba_from_truth(colmap, model, Kgt, work, log):
     import pycolmap
     rec = pycolmap.Reconstruction(model)
     for cam in rec.cameras.values():
-        cam.focal_length_x, cam.focal_length_y = float(Kgt[0, 0]), float(Kgt[1, 1])
+        try:
+            cam.focal_length_x, cam.focal_length_y = float(Kgt[0, 0]), float(Kgt[1, 1])
+        except Exception:  # a single-focal model (SIMPLE_*): the mean focal length
+            cam.focal_length = 0.5 * float(Kgt[0, 0] + Kgt[1, 1])
         cam.principal_point_x, cam.principal_point_y = float(Kgt[0, 2]), float(Kgt[1, 2])
     start, out = os.path.join(work, "start"), os.path.join(work, "adjusted")
     for d in (start, out):
