@@ -20,8 +20,17 @@ the registration order gave a plausible K; the retry's fallback (windows of
 calibrates it (fx 1380.7, fy 1379.4 vs 1379.7, 1382.1). Because a fresh
 COLMAP database can still be a new case, the test is opt-in
 (QUARCH_REAL_SEQUENCE_TESTS=1) so that CI does not depend on COLMAP's
-run-to-run differences. At full resolution (scripts/eval_real.py) both
-reach df and duv of 2-4 px.
+run-to-run differences. At full resolution (scripts/eval_real.py) df and
+duv were 0.3-6.7 px on earlier sessions' databases; on session 13's castle-P19
+database 14.0 / 8.6 px, which is also where `colmap bundle_adjuster` started
+from the true K lands (eval_real.py --ba_from_truth: within 0.01 px of ours):
+the database's own reprojection-error minimum. At this test's 768 px the
+minimum is a flat valley (session 13, two runs of both sequences:
+bundle_adjuster from the true K ended 4.4-8.7 px from ours in duv, 0.3-1.2 px
+in df, at the same mean reprojection error to 5 digits), so the test checks
+the error instead: ours is no higher (to 0.1 %)
+than bundle_adjuster's from the true K on our model, i.e. the metric bundle
+adjustment does not stop in a worse minimum than the truth leads to.
 Environment: QUARCH_BUILD_DIR (default <repo>/build), QUARCH_SHARED_DIR
 (default <repo>/../shared).
 """
@@ -32,10 +41,14 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import sys
+
 import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "scripts"))
+import eval_real  # noqa: E402  (ba_from_truth)
 BUILD = Path(os.environ.get("QUARCH_BUILD_DIR", ROOT / "build"))
 QUARCH = BUILD / "bin" / "quarch"
 SHARED = Path(os.environ.get("QUARCH_SHARED_DIR", ROOT.parent / "shared"))
@@ -81,3 +94,15 @@ def test_self_calibrator_on_real_sequence(sequence, tmp_path):
     assert abs(fy - K_true[1, 1]) < tol * K_true[1, 1], (fy, K_true[1, 1])
     assert abs(cx - K_true[0, 2]) < 0.01 * width, (cx, K_true[0, 2])
     assert abs(cy - K_true[1, 2]) < 0.01 * width, (cy, K_true[1, 2])
+    # The minimum nearest the truth: bundle_adjuster from the true K on our model.
+    K_ba, _ = eval_real.ba_from_truth(COLMAP, str(out), K_true, str(tmp_path / "from_truth"),
+                                      str(tmp_path / "from_truth.log"))
+    assert K_ba is not None, (tmp_path / "from_truth.log").read_text()[-2000:]
+    import pycolmap
+    ours = pycolmap.Reconstruction(str(out)).compute_mean_reprojection_error()
+    theirs = pycolmap.Reconstruction(str(tmp_path / "from_truth" / "adjusted")).compute_mean_reprojection_error()
+    d = eval_real.errors(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]), K_ba)
+    print(f"{sequence}: ours {fx:.2f} {fy:.2f} {cx:.2f} {cy:.2f}, mean reprojection error {ours:.5f} px; "
+          f"from the true K {K_ba[0, 0]:.2f} {K_ba[1, 1]:.2f} {K_ba[0, 2]:.2f} {K_ba[1, 2]:.2f}, {theirs:.5f} px; "
+          f"K apart by {d['df']:.2f} / {d['duv']:.2f} px")
+    assert ours <= theirs * (1 + 1e-3), (ours, theirs, K, K_ba.tolist())
