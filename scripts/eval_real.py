@@ -117,8 +117,9 @@ def errors(K, Kgt):
 
 
 def ba_from_truth(colmap, model, Kgt, work, log):
-    """K after `colmap bundle_adjuster` (focal lengths, principal point and
-    distortion refined) on `model` with its camera set to Kgt, or None."""
+    """(K, seconds, adjusted model's folder) after `colmap bundle_adjuster`
+    (focal lengths, principal point and distortion refined) on `model` with its
+    camera set to Kgt; K is None if the bundle adjuster failed."""
     import pycolmap
     rec = pycolmap.Reconstruction(model)
     for cam in rec.cameras.values():
@@ -138,8 +139,8 @@ def ba_from_truth(colmap, model, Kgt, work, log):
                        "--BundleAdjustment.refine_extra_params", "1",
                        "--BundleAdjustment.max_num_iterations", "200"], log)
     if rc:
-        return None, seconds
-    return read_model(out)[0], seconds
+        return None, seconds, out
+    return read_model(out)[0], seconds, out
 
 
 def main():
@@ -231,7 +232,7 @@ def main():
 
     if args.ba_from_truth:
         for row in [r for r in rows if r["method"] != "colmap_mapper" and "df" in r]:
-            K, seconds = ba_from_truth(colmap, os.path.join(args.work_dir, row["method"]), Kgt,
+            K, seconds, _ = ba_from_truth(colmap, os.path.join(args.work_dir, row["method"]), Kgt,
                                        os.path.join(args.work_dir, f"{row['method']}_from_truth"),
                                        os.path.join(args.work_dir, f"{row['method']}_from_truth.log"))
             if K is None:

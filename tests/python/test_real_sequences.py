@@ -39,9 +39,8 @@ import json
 import os
 import shutil
 import subprocess
-from pathlib import Path
-
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -95,12 +94,12 @@ def test_self_calibrator_on_real_sequence(sequence, tmp_path):
     assert abs(cx - K_true[0, 2]) < 0.01 * width, (cx, K_true[0, 2])
     assert abs(cy - K_true[1, 2]) < 0.01 * width, (cy, K_true[1, 2])
     # The minimum nearest the truth: bundle_adjuster from the true K on our model.
-    K_ba, _ = eval_real.ba_from_truth(COLMAP, str(out), K_true, str(tmp_path / "from_truth"),
-                                      str(tmp_path / "from_truth.log"))
+    K_ba, _, adjusted = eval_real.ba_from_truth(COLMAP, str(out), K_true, str(tmp_path / "from_truth"),
+                                                str(tmp_path / "from_truth.log"))
     assert K_ba is not None, (tmp_path / "from_truth.log").read_text()[-2000:]
     import pycolmap
     ours = pycolmap.Reconstruction(str(out)).compute_mean_reprojection_error()
-    theirs = pycolmap.Reconstruction(str(tmp_path / "from_truth" / "adjusted")).compute_mean_reprojection_error()
+    theirs = pycolmap.Reconstruction(adjusted).compute_mean_reprojection_error()
     d = eval_real.errors(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]), K_ba)
     print(f"{sequence}: ours {fx:.2f} {fy:.2f} {cx:.2f} {cy:.2f}, mean reprojection error {ours:.5f} px; "
           f"from the true K {K_ba[0, 0]:.2f} {K_ba[1, 1]:.2f} {K_ba[0, 2]:.2f} {K_ba[1, 2]:.2f}, {theirs:.5f} px; "
