@@ -106,6 +106,7 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
     // the exact solution of (22): the minimiser of the strictly convex
     // objective of (20) over all d is feasible. No SDP is needed.
     Eigen::Vector3d d = d_free;
+    bool inexact_step = false;  // the step SDP stalled (its last iterate is used)
     double min_eig = options.skip_sdp_for_feasible_steps
                          ? MinLmiEigenvalue(lmis, Plane(*x + d_free))
                          : -std::numeric_limits<double>::infinity();
@@ -147,6 +148,7 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
                             sdp.status == SdpStatus::kIterationLimit) &&
                            sdp.x.size() >= 3 && sdp.x.allFinite();
       if (stalled) ++summary.inexact_steps;  // the step is still checked below
+      inexact_step = stalled;
       if (!sdp.ok() && !stalled) {
         summary.termination_type = TerminationType::kFailure;
         why = StrCat("The step SDP (22) failed: ", SdpStatusToString(sdp.status), ": ",
@@ -241,6 +243,18 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
         break;
       }
     } else {
+      // A rejected step that the model does not expect to lower the cost
+      // either: x is a minimum on C to the accuracy of the step SDP (e.g. on
+      // C's boundary, where (22)'s answer is d ~ 0 up to its tolerance, and
+      // the pull back into C makes the step slightly worse). Raising mu
+      // cannot help there, and without this rule such steps are rejected
+      // until the parameter tolerance or the rejection limit stops the
+      // method (seen: 54 SDPs, 26 of them rejected at the final cost).
+      if (defined && !inexact_step &&
+          ModelDecreaseToleranceReached(f, predicted, options.function_tolerance, &why)) {
+        summary.termination_type = TerminationType::kConvergence;
+        break;
+      }
       ++rejections;
       // Raise mu (kPaper: from at least a small fraction of J'J, in case the
       // paper's rule has driven it to ~0).

@@ -49,6 +49,14 @@ bool FunctionToleranceReached(double cost_old, double cost_new, double tolerance
   return true;
 }
 
+bool ModelDecreaseToleranceReached(double cost, double predicted, double tolerance,
+                                   std::string* why) {
+  if (!(predicted <= tolerance * cost)) return false;
+  *why = StrCat("Function tolerance reached: predicted decrease / cost ", predicted / cost,
+                " <= ", tolerance, " on a rejected step");
+  return true;
+}
+
 bool ParameterToleranceReached(const Eigen::VectorXd& step, const Eigen::VectorXd& x,
                                double tolerance, std::string* why) {
   const double s = step.norm();

@@ -61,6 +61,17 @@ bool GradientToleranceReached(const Eigen::VectorXd& gradient, double tolerance,
                               std::string* why);
 bool FunctionToleranceReached(double cost_old, double cost_new, double tolerance,
                               std::string* why);
+// The decrease the local (Gauss-Newton) model predicts for a step, relative
+// to the cost, is at most `tolerance` (it may be negative): checked on a
+// rejected step, it says that no step the model can offer lowers the cost
+// measurably. (The model half of MINPACK's ftol test, lmder's info = 1, More,
+// Garbow & Hillstrom, "User Guide for MINPACK-1", 1980; the actual half,
+// |cost change| / cost <= tolerance, is FunctionToleranceReached, on
+// accepted steps.) For an exact damped step d != 0 the prediction is
+// >= mu ||d||^2 > 0, so this fires only at a stationary point to the step
+// solver's accuracy.
+bool ModelDecreaseToleranceReached(double cost, double predicted, double tolerance,
+                                   std::string* why);
 bool ParameterToleranceReached(const Eigen::VectorXd& step, const Eigen::VectorXd& x,
                                double tolerance, std::string* why);
 bool IterationLimitReached(int iterations, int max_iterations, std::string* why);

@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 
 #include "calib/metric_upgrade.h"
+#include "calib/quarch_plane.h"
 #include "calib/sign_correction.h"
 #include "calib/util/check.h"
 #include "tests/calib/projective_scene.h"
@@ -148,6 +149,38 @@ TEST(ConstrainedLm, RejectsAnInfeasibleStart) {
   const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x);
   EXPECT_EQ(s.termination_type, TerminationType::kFailure);
   EXPECT_NE(s.message.find("violates the LMIs"), std::string::npos);
+}
+
+// Where the LMIs exclude the cost's minimum (one pair given the wrong
+// orientation), the constrained LM ends on C's boundary, where the step SDP's
+// answer is d ~ 0 to its tolerance: it must stop there on the function
+// tolerance (ModelDecreaseToleranceReached), not by rejecting steps until the
+// parameter tolerance or the rejection limit ends it.
+TEST(ConstrainedLm, StopsAtABoundaryMinimum) {
+  int boundary = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    const Frame f = MakeFrame(4, 9800 + trial);
+    const ModulusCost cost(f.P);
+    std::vector<OrientedPair> pairs = ConsecutivePairsUnder120(4);
+    pairs[trial % 3].over_120 = true;
+    const auto lmis = QuarchLmis(f.P, pairs);
+    // A strictly feasible start: the log-det SDP (19) plane of these LMIs.
+    const QuarchPlaneResult start = SolveQuarchLogDetSdp(f.P, pairs);
+    if (!start.success() || !(std::abs(start.plane(3)) > 1e-9)) continue;
+    Eigen::Vector3d x = start.plane.head<3>() / start.plane(3);
+    if (!(MinLmiEigenvalue(lmis, Eigen::Vector4d(x(0), x(1), x(2), 1)) > 0)) continue;
+    const ConstrainedLmSummary s = MinimizeConstrainedLm(cost, lmis, &x);
+    ASSERT_TRUE(s.converged()) << s.message;
+    EXPECT_GE(s.min_lmi_eigenvalue, 0.0);
+    // On the boundary: the smallest LMI eigenvalue at the end is ~0 relative
+    // to the start's, and the cost is above the true plane's 0.
+    const double end_margin = MinLmiEigenvalue(lmis, Eigen::Vector4d(x(0), x(1), x(2), 1));
+    if (!(end_margin < 1e-6 * MinLmiEigenvalue(lmis, start.plane / start.plane(3)))) continue;
+    ++boundary;
+    EXPECT_GT(s.final_cost, 1e-12);
+    EXPECT_LE(s.steps - s.accepted_steps, 5) << s.message;
+  }
+  EXPECT_GE(boundary, 3);
 }
 
 }  // namespace

@@ -52,6 +52,11 @@ TEST(LevenbergMarquardt, StoppingRules) {
   EXPECT_FALSE(GradientToleranceReached(Eigen::Vector2d(1e-10, 0), 1e-16, &why));
   EXPECT_TRUE(FunctionToleranceReached(1.0, 1.0 - 1e-13, 1e-12, &why));
   EXPECT_FALSE(FunctionToleranceReached(1.0, 0.5, 1e-12, &why));
+  // A rejected step the model does not expect to help.
+  EXPECT_TRUE(ModelDecreaseToleranceReached(1.0, -1e-9, 1e-12, &why));
+  EXPECT_NE(why.find("predicted"), std::string::npos);
+  EXPECT_TRUE(ModelDecreaseToleranceReached(2.0, 1e-12, 1e-12, &why));
+  EXPECT_FALSE(ModelDecreaseToleranceReached(1.0, 1e-6, 1e-12, &why));
   EXPECT_TRUE(ParameterToleranceReached(Eigen::Vector2d(1e-14, 0), Eigen::Vector2d(1, 0), 1e-12, &why));
   EXPECT_FALSE(ParameterToleranceReached(Eigen::Vector2d(1e-3, 0), Eigen::Vector2d(1, 0), 1e-12, &why));
   EXPECT_TRUE(IterationLimitReached(5, 5, &why));
