@@ -1,6 +1,7 @@
 #include "calib/metric_bundle_adjustment.h"
 
 #include <ceres/ceres.h>
+#include <Eigen/SVD>
 
 #include <algorithm>
 #include <cmath>
@@ -293,6 +294,29 @@ std::vector<double> MetricReprojectionErrors(const MetricReconstruction& r,
   return errors;
 }
 
+bool TriangulateMetricDlt(const MetricReconstruction& r, const Eigen::Matrix3d& K,
+                          const std::vector<int>& observations, Eigen::Vector3d* X) {
+  THROW_CHECK(X != nullptr);
+  if (observations.size() < 2) return false;
+  Eigen::MatrixXd A(2 * observations.size(), 4);
+  for (size_t a = 0; a < observations.size(); ++a) {
+    const auto& o = r.observations.at(observations[a]);
+    const MetricView& v = r.views.at(o.view);
+    Eigen::Matrix<double, 3, 4> P;
+    P << v.R, v.t;
+    P = K * P;
+    A.row(2 * a) = o.xy.x() * P.row(2) - P.row(0);
+    A.row(2 * a + 1) = o.xy.y() * P.row(2) - P.row(1);
+    A.row(2 * a).normalize();
+    A.row(2 * a + 1).normalize();
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
+  const Eigen::Vector4d Xh = svd.matrixV().col(3);
+  if (!(std::abs(Xh(3)) >= 1e-12 * Xh.norm()) || !Xh.allFinite()) return false;
+  *X = Xh.head<3>() / Xh(3);
+  return true;
+}
+
 // ---------------------------------------------------------------------------
 // Options and summary.
 
@@ -350,7 +374,8 @@ bool MetricBundleAdjustmentOptions::Check() const {
   MetricCameraModel m;
   return MetricCameraModelFromId(static_cast<int>(camera_model), &m) && loss_scale_px > 0 &&
          min_track_length >= 2 && max_num_iterations >= 0 && function_tolerance >= 0 &&
-         first_pass_function_tolerance >= 0 &&
+         first_pass_function_tolerance >= 0 && warmup_num_points >= 0 &&
+         warmup_min_rms_px >= 0 && warmup_min_observations_per_view >= 0 &&
          gradient_tolerance >= 0 && parameter_tolerance >= 0 && max_views_sparse_schur >= 0;
 }
 
@@ -366,6 +391,9 @@ std::string MetricBundleAdjustmentSummary::Summary() const {
     << "); " << num_views << " views, " << num_observations_kept << "/"
     << num_observations_input << " observations and " << num_points_kept << "/"
     << num_points_input << " points kept; " << num_iterations << " iterations ("
+    << (num_iterations_warmup > 0
+            ? StrCat("warm-up ", num_iterations_warmup, " on ", num_points_warmup, " points + ")
+            : std::string())
     << num_iterations_first_pass << " + " << num_iterations_final_pass << "); " << seconds
     << " s; params [";
   for (size_t i = 0; i < final_params.size(); ++i) s << (i ? ", " : "") << final_params[i];
@@ -550,6 +578,119 @@ PassResult RunPass(const MetricBundleAdjustmentOptions& options, bool robust,
   return result;
 }
 
+// The warm-up subset (MetricBundleAdjustmentOptions::warmup_num_points):
+// point indices of r, the longest tracks first (ties by index), then each
+// view topped up to min_per_view observations from its longest tracks.
+std::vector<int> WarmupPoints(const MetricReconstruction& r, int num_points, int min_per_view) {
+  const int n = r.num_points();
+  std::vector<int> track(n, 0);
+  std::vector<std::vector<int>> seen_by(r.num_views());
+  for (const auto& o : r.observations) {
+    ++track[o.point];
+    seen_by[o.view].push_back(o.point);
+  }
+  std::vector<int> order(n);
+  for (int j = 0; j < n; ++j) order[j] = j;
+  auto longer = [&track](int a, int b) { return track[a] != track[b] ? track[a] > track[b] : a < b; };
+  std::sort(order.begin(), order.end(), longer);
+  std::vector<char> chosen(n, 0);
+  for (int k = 0; k < std::min(num_points, n); ++k) chosen[order[k]] = 1;
+  for (auto& pts : seen_by) {
+    int have = 0;
+    for (int j : pts) have += chosen[j];
+    if (have >= min_per_view) continue;
+    std::sort(pts.begin(), pts.end(), longer);
+    for (int j : pts) {
+      if (have >= min_per_view) break;
+      if (!chosen[j]) {
+        chosen[j] = 1;
+        ++have;
+      }
+    }
+  }
+  std::vector<int> out;
+  for (int j = 0; j < n; ++j) {
+    if (chosen[j]) out.push_back(j);
+  }
+  return out;
+}
+
+// One point re-estimated with the poses and the camera held: the start is
+// the one of *X (its position before the warm-up) and `dlt` (if given) of
+// lower robust cost, then iteratively reweighted Gauss-Newton with
+// Levenberg-Marquardt damping on the Cauchy loss of scale `scale_px` (the
+// weights 1 / (1 + r^2 / scale^2); a step is taken only if it lowers the
+// robust cost with the point in front of every camera; the camera's full
+// model, central-difference Jacobian), at most 10 steps.
+void RefineMetricPoint(const MetricReconstruction& r, const MetricCamera& cam,
+                       const std::vector<int>& obs, double scale_px, const Eigen::Vector3d* dlt,
+                       Eigen::Vector3d* X) {
+  const int k = static_cast<int>(obs.size());
+  const double s2 = scale_px * scale_px;
+  auto residuals = [&](const Eigen::Vector3d& Y, Eigen::VectorXd* e) {
+    e->resize(2 * k);
+    for (int i = 0; i < k; ++i) {
+      const auto& o = r.observations[obs[i]];
+      const MetricView& v = r.views[o.view];
+      const Eigen::Vector3d x = v.R * Y + v.t;
+      if (!(x(2) > 0)) return false;
+      e->segment<2>(2 * i) = cam.CamToImage(x) - o.xy;
+    }
+    return e->allFinite();
+  };
+  auto robust_cost = [&](const Eigen::VectorXd& e) {
+    double c = 0.0;
+    for (int i = 0; i < k; ++i) c += s2 * std::log1p(e.segment<2>(2 * i).squaredNorm() / s2);
+    return c;
+  };
+  Eigen::VectorXd e, ep, em;
+  const bool old_ok = residuals(*X, &e);
+  double cost = old_ok ? robust_cost(e) : std::numeric_limits<double>::infinity();
+  if (dlt != nullptr && residuals(*dlt, &ep) && robust_cost(ep) < cost) {
+    *X = *dlt;
+    e = ep;
+    cost = robust_cost(ep);
+  }
+  if (!std::isfinite(cost)) return;
+  double lambda = 1e-4;
+  Eigen::MatrixXd J(2 * k, 3);
+  Eigen::VectorXd w(2 * k);
+  for (int it = 0; it < 10; ++it) {
+    for (int c = 0; c < 3; ++c) {
+      const double h = 1e-6 * (1.0 + std::abs((*X)(c)));
+      Eigen::Vector3d Xp = *X, Xm = *X;
+      Xp(c) += h;
+      Xm(c) -= h;
+      if (!residuals(Xp, &ep) || !residuals(Xm, &em)) return;
+      J.col(c) = (ep - em) / (2.0 * h);
+    }
+    for (int i = 0; i < k; ++i) {
+      w.segment<2>(2 * i).setConstant(1.0 / (1.0 + e.segment<2>(2 * i).squaredNorm() / s2));
+    }
+    const Eigen::Matrix3d JtJ = J.transpose() * w.asDiagonal() * J;
+    const Eigen::Vector3d g = J.transpose() * w.cwiseProduct(e);
+    bool improved = false;
+    for (int tries = 0; tries < 5 && !improved; ++tries, lambda *= 10.0) {
+      Eigen::Matrix3d A = JtJ;
+      A.diagonal() *= 1.0 + lambda;
+      const Eigen::Vector3d d = A.ldlt().solve(-g);
+      const Eigen::Vector3d Y = *X + d;
+      if (!d.allFinite() || !residuals(Y, &ep)) continue;
+      const double c1 = robust_cost(ep);
+      if (c1 < cost) {
+        improved = true;
+        const bool small = cost - c1 <= 1e-10 * cost;
+        *X = Y;
+        e = ep;
+        cost = c1;
+        lambda = std::max(1e-8, lambda * 0.1);
+        if (small) return;
+      }
+    }
+    if (!improved) return;
+  }
+}
+
 // The BA from *camera; input errors with *K_input when given (the self-calibrated
 // K with skew), else with *camera.
 bool BundleAdjustImpl(const MetricBundleAdjustmentOptions& options,
@@ -623,15 +764,84 @@ bool BundleAdjustImpl(const MetricBundleAdjustmentOptions& options,
     s.initial_median_px = Median(e1);
   }
 
-  Poses poses = ToPoses(r);
   std::string report;
+  const bool robust_first = options.loss != MetricBundleAdjustmentOptions::Loss::kTrivial;
+  if (options.warmup_num_points > 0 && r.num_points() > 2 * options.warmup_num_points &&
+      s.initial_rms_px > options.warmup_min_rms_px) {
+    // The subset problem: all views, the chosen points (renumbered).
+    const std::vector<int> pts =
+        WarmupPoints(r, options.warmup_num_points, options.warmup_min_observations_per_view);
+    std::vector<int> sub_index(r.num_points(), -1);
+    MetricReconstruction sub;
+    sub.views = r.views;
+    for (size_t k = 0; k < pts.size(); ++k) {
+      sub_index[pts[k]] = static_cast<int>(k);
+      sub.points.push_back(r.points[pts[k]]);
+    }
+    for (const auto& o : r.observations) {
+      if (sub_index[o.point] < 0) continue;
+      ProjectiveObservation so = o;
+      so.point = sub_index[o.point];
+      sub.observations.push_back(so);
+    }
+    std::vector<int> sub_views(r.num_views(), 0);
+    for (const auto& o : sub.observations) ++sub_views[o.view];
+    MetricGauge sub_gauge;
+    if (ChooseMetricGauge(sub, sub_views, &sub_gauge)) {
+      Poses sp = ToPoses(sub);
+      MetricCamera scam = cam;
+      const PassResult w = RunPass(options, robust_first, options.first_pass_function_tolerance,
+                                   &sub, &sp, &scam);
+
+      if (w.usable && scam.Check()) {
+        FromPoses(sp, &sub);
+        s.num_iterations_warmup = w.iterations;
+        s.num_points_warmup = static_cast<int>(pts.size());
+        report = StrCat("warm-up on ", pts.size(), " points: ", w.termination_type, ": ",
+                        w.message, "; ");
+        r.views = sub.views;
+        cam = scam;
+        // The other points from the new poses (RefineMetricPoint).
+        std::vector<std::vector<int>> obs_of(r.num_points());
+        for (size_t k = 0; k < r.observations.size(); ++k) {
+          obs_of[r.observations[k].point].push_back(static_cast<int>(k));
+        }
+        const Eigen::Matrix3d Kc = cam.K();
+        for (int j = 0; j < r.num_points(); ++j) {
+          if (sub_index[j] >= 0) {
+            r.points[j] = sub.points[sub_index[j]];
+          } else {
+            Eigen::Vector3d X;
+            const bool dlt = TriangulateMetricDlt(r, Kc, obs_of[j], &X);
+            RefineMetricPoint(r, cam, obs_of[j], options.loss_scale_px, dlt ? &X : nullptr,
+                              &r.points[j]);
+          }
+        }
+      }
+    }
+  }
+
+  Poses poses = ToPoses(r);
   const bool two_passes = options.outlier_threshold_px > 0;
-  PassResult pass = RunPass(
-      options, options.loss != MetricBundleAdjustmentOptions::Loss::kTrivial,
-      two_passes ? options.first_pass_function_tolerance : options.function_tolerance, &r,
-      &poses, &cam);
+  // After a warm-up, the robust first pass on all points is not run: its
+  // task (bringing the inliers within outlier_threshold_px for the removal)
+  // is done, and on a flat valley of the cost (a K poorly determined by the
+  // data) it crawled for tens of iterations at its tolerance (strecha
+  // entry-P10: 48 iterations on 16k points after a 32-iteration warm-up) to
+  // move K by ~1 px, which the final pass does as well.
+  const bool skip_first_pass = two_passes && s.num_iterations_warmup > 0;
+  PassResult pass;
+  if (skip_first_pass) {
+    pass.usable = true;
+    pass.termination_type = "SKIPPED";
+    pass.message = "after the warm-up";
+  } else {
+    pass = RunPass(options, robust_first,
+                   two_passes ? options.first_pass_function_tolerance : options.function_tolerance,
+                   &r, &poses, &cam);
+  }
   s.num_iterations_first_pass = pass.iterations;
-  report = StrCat("pass 1: ", pass.termination_type, ": ", pass.message);
+  report += StrCat("pass 1: ", pass.termination_type, ": ", pass.message);
   if (!pass.usable) {
     s.termination_type = pass.termination_type;
     return fail(report);
@@ -679,7 +889,8 @@ bool BundleAdjustImpl(const MetricBundleAdjustmentOptions& options,
   s.gauge_reference_view = pass.reference_view;
   s.gauge_scale_view = pass.scale_view;
   s.gauge_scale_coordinate = pass.scale_coordinate;
-  s.num_iterations = s.num_iterations_first_pass + s.num_iterations_final_pass;
+  s.num_iterations =
+      s.num_iterations_warmup + s.num_iterations_first_pass + s.num_iterations_final_pass;
   {
     const std::vector<double> e = MetricReprojectionErrors(r, cam);
     s.final_rms_px = Rms(e);

@@ -246,6 +246,14 @@ struct MetricReconstruction {
   int num_points() const { return static_cast<int>(points.size()); }
 };
 
+// Linear triangulation (Hartley & Zisserman, 2nd ed., Sec. 12.2, the
+// homogeneous DLT, each row normalised) of the point seen in `observations`
+// (indices into r.observations, >= 2) from the views' K [R | t]; K is the
+// camera's linear part (distortion is not undone). False when the solution
+// is at infinity. Depths are not checked (the caller's task).
+bool TriangulateMetricDlt(const MetricReconstruction& r, const Eigen::Matrix3d& K,
+                          const std::vector<int>& observations, Eigen::Vector3d* X);
+
 // The metric reconstruction of a successful self-calibration: per view the
 // R_i, t_i of result.metric_decompositions (P_i ~ K_i [R_i | t_i]), image_id and
 // name from `projective`, points result.metric_points, observations those of
@@ -287,6 +295,22 @@ struct MetricBundleAdjustmentOptions {
   bool final_pass_trivial_loss = true;
   // Points with fewer observations are removed (before BA and after removal).
   int min_track_length = 2;
+  // Warm-up: when the input's RMS reprojection error (initial camera) is
+  // above warmup_min_rms_px and there are more than 2 warmup_num_points
+  // points, the robust first pass runs on a subset of the points only: the
+  // warmup_num_points with the longest tracks, plus, for a view seen by
+  // fewer than warmup_min_observations_per_view of their observations, its
+  // longest-track points until it is (or until it has none left). The other
+  // points are then re-estimated one by one with its poses and camera held
+  // (from the lower-cost of their old position and a linear triangulation,
+  // by reweighted Gauss-Newton on the Cauchy loss of scale loss_scale_px),
+  // and the outlier removal and the final pass follow; the robust pass on
+  // all points is not run. From a distant start (a self-calibrated K far
+  // from the data's minimum) the many iterations of the robust pass then run
+  // on a small problem. 0: no warm-up (the robust pass on all points).
+  int warmup_num_points = 2000;              // default 2000
+  double warmup_min_rms_px = 8.0;            // default 8 px (2 loss_scale_px at the default)
+  int warmup_min_observations_per_view = 50;  // default 50
   // Ceres settings (per pass).
   int max_num_iterations = 100;
   double function_tolerance = 1e-8;  // the final pass (or the only one)
@@ -354,6 +378,8 @@ struct MetricBundleAdjustmentSummary {
   int num_observations_removed = 0;  // by outlier removal (incl. negative depth)
   int num_points_removed = 0;        // short tracks, before and after BA
   int num_iterations = 0;            // both passes
+  int num_iterations_warmup = 0;  // 0: no warm-up pass
+  int num_points_warmup = 0;      // the points of the warm-up pass
   int num_iterations_first_pass = 0;
   int num_iterations_final_pass = 0;
   // Gauge: reference view (pose fixed), scale view and its fixed tvec coordinate.

@@ -155,22 +155,8 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
     for (int k : point_obs[j]) {
       if (registered[r->observations[k].view]) obs.push_back(k);
     }
-    if (obs.size() < 2) return false;
-    Eigen::MatrixXd A(2 * obs.size(), 4);
-    for (size_t a = 0; a < obs.size(); ++a) {
-      const auto& o = r->observations[obs[a]];
-      Eigen::Matrix<double, 3, 4> P;
-      P << r->views[o.view].R, r->views[o.view].t;
-      P = K * P;
-      A.row(2 * a) = o.xy.x() * P.row(2) - P.row(0);
-      A.row(2 * a + 1) = o.xy.y() * P.row(2) - P.row(1);
-      A.row(2 * a).normalize();
-      A.row(2 * a + 1).normalize();
-    }
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
-    const Eigen::Vector4d Xh = svd.matrixV().col(3);
-    if (std::abs(Xh(3)) < 1e-12 * Xh.norm()) return false;
-    const Eigen::Vector3d X = Xh.head<3>() / Xh(3);
+    Eigen::Vector3d X;
+    if (!TriangulateMetricDlt(*r, K, obs, &X)) return false;
     int good = 0;
     for (int k : obs) {
       const auto& o = r->observations[k];

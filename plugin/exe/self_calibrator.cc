@@ -618,6 +618,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       {"num_observations_kept", ba_summary.num_observations_kept},
       {"num_observations_removed", ba_summary.num_observations_removed},
       {"iterations", ba_summary.num_iterations},
+      {"warmup_iterations", ba_summary.num_iterations_warmup},
+      {"warmup_num_points", ba_summary.num_points_warmup},
       {"termination", ba_summary.termination_type},
   };
   report["K_self_calibrated"] = KToJson(calibration.K);
@@ -767,6 +769,14 @@ int RunSelfCalibrator(int argc, char** argv) {
   manager.AddDefaultOption("MetricBundleAdjustment.first_pass_function_tolerance",
                            &options.metric_ba.first_pass_function_tolerance,
                            "relative cost change that ends the robust first pass");
+  manager.AddDefaultOption("MetricBundleAdjustment.warmup_num_points",
+                           &options.metric_ba.warmup_num_points,
+                           "from a distant start (RMS above warmup_min_rms_px), a robust pass "
+                           "on this many longest-track points first, replacing the robust pass "
+                           "on all points (0: no warm-up)");
+  manager.AddDefaultOption("MetricBundleAdjustment.warmup_min_rms_px",
+                           &options.metric_ba.warmup_min_rms_px,
+                           "the initial RMS reprojection error above which the warm-up runs, px");
   AddProjectiveBundleAdjustmentOptions(&manager, &options.projective.bundle_adjustment);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {

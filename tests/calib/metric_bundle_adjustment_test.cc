@@ -94,6 +94,17 @@ void Perturb(uint64_t seed, double rotation_deg, double translation, double poin
   for (auto& X : r->points) X += point * random_vector();
 }
 
+// K with both focal lengths times focal_factor and the principal point moved
+// by (+pp_offset, -pp_offset).
+Eigen::Matrix3d OffsetK(const Eigen::Matrix3d& K, double focal_factor, double pp_offset) {
+  Eigen::Matrix3d out = K;
+  out(0, 0) *= focal_factor;
+  out(1, 1) *= focal_factor;
+  out(0, 2) += pp_offset;
+  out(1, 2) -= pp_offset;
+  return out;
+}
+
 std::vector<double> RandomParams(MetricCameraModel model, std::mt19937_64* rng) {
   std::uniform_real_distribution<double> u(-1, 1);
   MetricCamera c;
@@ -561,6 +572,62 @@ TEST(MetricBundleAdjustment, RemovesOutliers) {
   EXPECT_NEAR(camera.PrincipalPointY(), scene.K(1, 2), 2.0);
 }
 
+// From a distant start (focal 15 % off, principal point 20 px off: RMS far
+// above warmup_min_rms_px) on more than 2 warmup_num_points points, the
+// warm-up pass on the longest tracks replaces the robust pass on all points.
+// Noise-free, the BA still ends at the truth; with noise and outliers it
+// ends where the BA without a warm-up does (to the flat valley's width) and
+// removes the same outliers.
+TEST(MetricBundleAdjustment, WarmUpFromADistantStart) {
+  for (const bool noisy : {false, true}) {
+    SCOPED_TRACE(noisy ? "noise 0.5 px, 5 % outliers" : "noise-free");
+    SyntheticSceneOptions so = SceneOptions(61);
+    so.num_points = 5000;
+    so.pixel_noise = noisy ? 0.5 : 0.0;
+    so.outlier_fraction = noisy ? 0.05 : 0.0;
+    const SyntheticScene scene = GenerateSyntheticScene(so);
+    MetricReconstruction r0 = ToMetric(scene);
+    Perturb(9, 0.5, 0.02, 0.02, &r0);
+    const Eigen::Matrix3d K = OffsetK(scene.K, 1.15, 20);
+    MetricBundleAdjustmentSummary with, without;
+    MetricCamera cam_with, cam_without;
+    MetricReconstruction r_with = r0, r_without = r0;
+    MetricBundleAdjustmentOptions options;
+    options.num_threads = 1;
+    ASSERT_TRUE(MetricBundleAdjust(options, K, scene.width, scene.height, &r_with, &cam_with,
+                                   &with))
+        << with.message;
+    SCOPED_TRACE(with.Summary());
+    EXPECT_GT(with.initial_rms_px, options.warmup_min_rms_px);
+    EXPECT_GT(with.num_iterations_warmup, 0);
+    EXPECT_GE(with.num_points_warmup, options.warmup_num_points);
+    EXPECT_LT(with.num_points_warmup, so.num_points);
+    EXPECT_EQ(with.num_iterations_first_pass, 0);  // replaced by the warm-up
+    options.warmup_num_points = 0;
+    ASSERT_TRUE(MetricBundleAdjust(options, K, scene.width, scene.height, &r_without,
+                                   &cam_without, &without))
+        << without.message;
+    SCOPED_TRACE(without.Summary());
+    EXPECT_EQ(without.num_iterations_warmup, 0);
+    EXPECT_GT(without.num_iterations_first_pass, 0);
+    if (!noisy) {
+      EXPECT_LT(with.final_rms_px, 1e-6);
+      EXPECT_NEAR(cam_with.FocalLengthX(), scene.K(0, 0), 1e-6 * scene.K(0, 0));
+      EXPECT_NEAR(cam_with.FocalLengthY(), scene.K(1, 1), 1e-6 * scene.K(1, 1));
+      EXPECT_NEAR(cam_with.PrincipalPointX(), scene.K(0, 2), 1e-5);
+      EXPECT_NEAR(cam_with.PrincipalPointY(), scene.K(1, 2), 1e-5);
+      EXPECT_EQ(with.num_observations_removed, 0);
+    } else {
+      for (size_t i = 0; i < cam_with.params.size(); ++i) {
+        EXPECT_NEAR(cam_with.params[i], cam_without.params[i], 0.5) << i;
+      }
+      EXPECT_NEAR(with.final_rms_px, without.final_rms_px, 0.01 * without.final_rms_px);
+      EXPECT_NEAR(with.num_observations_kept, without.num_observations_kept,
+                  0.002 * without.num_observations_kept);
+    }
+  }
+}
+
 TEST(MetricBundleAdjustment, RefineFlagsHoldIntrinsics) {
   SyntheticSceneOptions so = SceneOptions(61);
   so.pixel_noise = 0.5;
@@ -646,11 +713,7 @@ TEST(MetricBundleAdjustment, DISABLED_LargeScale) {
   const SyntheticScene scene = GenerateSyntheticScene(so);
   MetricReconstruction r = ToMetric(scene);
   Perturb(10, 0.2, 0.01, 0.01, &r);
-  Eigen::Matrix3d K = scene.K;
-  K(0, 0) *= 1.03;
-  K(1, 1) *= 1.03;
-  K(0, 2) += 10;
-  K(1, 2) -= 10;
+  const Eigen::Matrix3d K = OffsetK(scene.K, 1.03, 10);
   MetricBundleAdjustmentOptions options;
   options.camera_model = MetricCameraModel::kOpenCV;
   options.verbose = env("QUARCH_MBA_VERBOSE", 0) != 0;
