@@ -792,7 +792,6 @@ bool BundleAdjustImpl(const MetricBundleAdjustmentOptions& options,
       MetricCamera scam = cam;
       const PassResult w = RunPass(options, robust_first, options.first_pass_function_tolerance,
                                    &sub, &sp, &scam);
-
       if (w.usable && scam.Check()) {
         FromPoses(sp, &sub);
         s.num_iterations_warmup = w.iterations;

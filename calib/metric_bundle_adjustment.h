@@ -295,9 +295,9 @@ struct MetricBundleAdjustmentOptions {
   bool final_pass_trivial_loss = true;
   // Points with fewer observations are removed (before BA and after removal).
   int min_track_length = 2;
-  // Warm-up: when the input's RMS reprojection error (initial camera) is
-  // above warmup_min_rms_px and there are more than 2 warmup_num_points
-  // points, the robust first pass runs on a subset of the points only: the
+  // Warm-up: when there are more than 2 warmup_num_points points and the
+  // input's RMS reprojection error (initial camera) is above
+  // warmup_min_rms_px, the robust first pass runs on a subset of the points only: the
   // warmup_num_points with the longest tracks, plus, for a view seen by
   // fewer than warmup_min_observations_per_view of their observations, its
   // longest-track points until it is (or until it has none left). The other
@@ -305,11 +305,16 @@ struct MetricBundleAdjustmentOptions {
   // (from the lower-cost of their old position and a linear triangulation,
   // by reweighted Gauss-Newton on the Cauchy loss of scale loss_scale_px),
   // and the outlier removal and the final pass follow; the robust pass on
-  // all points is not run. From a distant start (a self-calibrated K far
-  // from the data's minimum) the many iterations of the robust pass then run
-  // on a small problem. 0: no warm-up (the robust pass on all points).
+  // all points is not run. The many iterations of the robust pass (from a
+  // self-calibrated K far from the data's minimum, or its slow tail on a
+  // flat valley) then run on a small problem. 0: no warm-up (the robust
+  // pass on all points).
   int warmup_num_points = 2000;              // default 2000
-  double warmup_min_rms_px = 8.0;            // default 8 px (2 loss_scale_px at the default)
+  // 0 (default): whatever the start (a start near the minimum gains too: the
+  // robust pass's slow tail on all points is what the warm-up replaces; a
+  // 150-view render, start 0.70 px: the final BA 55-70 s -> 15 s, K within
+  // 0.25 px, more observations kept).
+  double warmup_min_rms_px = 0.0;            // default 0 px
   int warmup_min_observations_per_view = 50;  // default 50
   // Ceres settings (per pass).
   int max_num_iterations = 100;

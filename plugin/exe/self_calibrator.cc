@@ -771,9 +771,9 @@ int RunSelfCalibrator(int argc, char** argv) {
                            "relative cost change that ends the robust first pass");
   manager.AddDefaultOption("MetricBundleAdjustment.warmup_num_points",
                            &options.metric_ba.warmup_num_points,
-                           "from a distant start (RMS above warmup_min_rms_px), a robust pass "
-                           "on this many longest-track points first, replacing the robust pass "
-                           "on all points (0: no warm-up)");
+                           "with more than twice this many points (and an initial RMS above "
+                           "warmup_min_rms_px), the robust pass runs on this many longest-track "
+                           "points only, the others re-estimated from its poses (0: no warm-up)");
   manager.AddDefaultOption("MetricBundleAdjustment.warmup_min_rms_px",
                            &options.metric_ba.warmup_min_rms_px,
                            "the initial RMS reprojection error above which the warm-up runs, px");
