@@ -297,8 +297,8 @@ struct MetricBundleAdjustmentOptions {
   int min_track_length = 2;
   // Warm-up: when there are more than 2 warmup_num_points points and the
   // input's RMS reprojection error (initial camera) is above
-  // warmup_min_rms_px, the robust first pass runs on a subset of the points only: the
-  // warmup_num_points with the longest tracks, plus, for a view seen by
+  // warmup_min_rms_px, the robust first pass runs on a subset of the points
+  // only: the warmup_num_points with the longest tracks, plus, for a view seen by
   // fewer than warmup_min_observations_per_view of their observations, its
   // longest-track points until it is (or until it has none left). The other
   // points are then re-estimated one by one with its poses and camera held
