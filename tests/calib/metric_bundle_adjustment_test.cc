@@ -628,6 +628,37 @@ TEST(MetricBundleAdjustment, WarmUpFromADistantStart) {
   }
 }
 
+// The warm-up with lens distortion (OPENCV, k1 -0.1, k2 0.02, noise-free):
+// the points' linear triangulation ignores the distortion (a start only),
+// their re-estimation and the final pass do not: the BA still ends at the
+// truth.
+TEST(MetricBundleAdjustment, WarmUpWithDistortion) {
+  SyntheticSceneOptions so = SceneOptions(62);
+  so.num_points = 5000;
+  const SyntheticScene scene = GenerateSyntheticScene(so);
+  const MetricCameraModel model = MetricCameraModel::kOpenCV;
+  MetricCamera truth = MetricCameraFromK(model, scene.K, scene.width, scene.height);
+  truth.params[4] = -0.1;
+  truth.params[5] = 0.02;
+  MetricReconstruction r = ToMetric(scene);
+  Reproject(scene, model, truth.params, 0.0, 0, &r);
+  Perturb(11, 0.5, 0.02, 0.02, &r);
+  MetricCamera camera = MetricCameraFromK(model, OffsetK(scene.K, 1.1, 10), scene.width,
+                                          scene.height);
+  MetricBundleAdjustmentOptions options;
+  options.num_threads = 1;
+  MetricBundleAdjustmentSummary summary;
+  ASSERT_TRUE(MetricBundleAdjustCamera(options, &r, &camera, &summary)) << summary.message;
+  SCOPED_TRACE(summary.Summary());
+  EXPECT_GT(summary.num_iterations_warmup, 0);
+  EXPECT_EQ(summary.num_observations_removed, 0);
+  EXPECT_LT(summary.final_rms_px, 1e-6);
+  for (size_t i = 0; i < truth.params.size(); ++i) {
+    EXPECT_NEAR(camera.params[i], truth.params[i], 1e-6 * std::max(1.0, std::abs(truth.params[i])))
+        << i;
+  }
+}
+
 TEST(MetricBundleAdjustment, RefineFlagsHoldIntrinsics) {
   SyntheticSceneOptions so = SceneOptions(61);
   so.pixel_noise = 0.5;
