@@ -317,6 +317,37 @@ bool TriangulateMetricDlt(const MetricReconstruction& r, const Eigen::Matrix3d& 
   return true;
 }
 
+std::vector<char> LongestTrackPoints(const MetricReconstruction& r, int num_points,
+                                     int min_observations_per_view) {
+  const int n = r.num_points();
+  std::vector<int> track(n, 0);
+  std::vector<std::vector<int>> seen_by(r.num_views());
+  for (const auto& o : r.observations) {
+    ++track[o.point];
+    seen_by[o.view].push_back(o.point);
+  }
+  std::vector<int> order(n);
+  for (int j = 0; j < n; ++j) order[j] = j;
+  auto longer = [&track](int a, int b) { return track[a] != track[b] ? track[a] > track[b] : a < b; };
+  std::sort(order.begin(), order.end(), longer);
+  std::vector<char> chosen(n, 0);
+  for (int k = 0; k < std::min(num_points, n); ++k) chosen[order[k]] = 1;
+  for (auto& pts : seen_by) {
+    int have = 0;
+    for (int j : pts) have += chosen[j];
+    if (have >= min_observations_per_view) continue;
+    std::sort(pts.begin(), pts.end(), longer);
+    for (int j : pts) {
+      if (have >= min_observations_per_view) break;
+      if (!chosen[j]) {
+        chosen[j] = 1;
+        ++have;
+      }
+    }
+  }
+  return chosen;
+}
+
 // ---------------------------------------------------------------------------
 // Options and summary.
 
@@ -578,43 +609,6 @@ PassResult RunPass(const MetricBundleAdjustmentOptions& options, bool robust,
   return result;
 }
 
-// The warm-up subset (MetricBundleAdjustmentOptions::warmup_num_points):
-// point indices of r, the longest tracks first (ties by index), then each
-// view topped up to min_per_view observations from its longest tracks.
-std::vector<int> WarmupPoints(const MetricReconstruction& r, int num_points, int min_per_view) {
-  const int n = r.num_points();
-  std::vector<int> track(n, 0);
-  std::vector<std::vector<int>> seen_by(r.num_views());
-  for (const auto& o : r.observations) {
-    ++track[o.point];
-    seen_by[o.view].push_back(o.point);
-  }
-  std::vector<int> order(n);
-  for (int j = 0; j < n; ++j) order[j] = j;
-  auto longer = [&track](int a, int b) { return track[a] != track[b] ? track[a] > track[b] : a < b; };
-  std::sort(order.begin(), order.end(), longer);
-  std::vector<char> chosen(n, 0);
-  for (int k = 0; k < std::min(num_points, n); ++k) chosen[order[k]] = 1;
-  for (auto& pts : seen_by) {
-    int have = 0;
-    for (int j : pts) have += chosen[j];
-    if (have >= min_per_view) continue;
-    std::sort(pts.begin(), pts.end(), longer);
-    for (int j : pts) {
-      if (have >= min_per_view) break;
-      if (!chosen[j]) {
-        chosen[j] = 1;
-        ++have;
-      }
-    }
-  }
-  std::vector<int> out;
-  for (int j = 0; j < n; ++j) {
-    if (chosen[j]) out.push_back(j);
-  }
-  return out;
-}
-
 // One point re-estimated with the poses and the camera held: the start is
 // the one of *X (its position before the warm-up) and `dlt` (if given) of
 // lower robust cost, then iteratively reweighted Gauss-Newton with
@@ -644,12 +638,14 @@ void RefineMetricPoint(const MetricReconstruction& r, const MetricCamera& cam,
     return c;
   };
   Eigen::VectorXd e, ep, em;
-  const bool old_ok = residuals(*X, &e);
-  double cost = old_ok ? robust_cost(e) : std::numeric_limits<double>::infinity();
-  if (dlt != nullptr && residuals(*dlt, &ep) && robust_cost(ep) < cost) {
-    *X = *dlt;
-    e = ep;
-    cost = robust_cost(ep);
+  double cost = residuals(*X, &e) ? robust_cost(e) : std::numeric_limits<double>::infinity();
+  if (dlt != nullptr && residuals(*dlt, &ep)) {
+    const double c = robust_cost(ep);
+    if (c < cost) {
+      *X = *dlt;
+      e = ep;
+      cost = c;
+    }
   }
   if (!std::isfinite(cost)) return;
   double lambda = 1e-4;
@@ -688,6 +684,52 @@ void RefineMetricPoint(const MetricReconstruction& r, const MetricCamera& cam,
       }
     }
     if (!improved) return;
+  }
+}
+
+// The warm-up (MetricBundleAdjustmentOptions::warmup_num_points): the robust
+// pass on the longest tracks, then the other points re-estimated from its
+// poses (RefineMetricPoint). *r and *camera are left as they were when the
+// subset has no gauge or its pass fails (then summary->num_iterations_warmup
+// stays 0).
+void WarmUp(const MetricBundleAdjustmentOptions& options, bool robust, MetricReconstruction* r,
+            MetricCamera* camera, MetricBundleAdjustmentSummary* summary, std::string* report) {
+  const std::vector<char> chosen = LongestTrackPoints(*r, options.warmup_num_points,
+                                                      options.warmup_min_observations_per_view);
+  std::vector<char> keep(r->observations.size());
+  for (size_t k = 0; k < keep.size(); ++k) keep[k] = chosen[r->observations[k].point];
+  MetricReconstruction sub = *r;
+  std::vector<int> sub_index;
+  Compact(keep, 1, &sub, &sub_index);
+  std::vector<int> sub_views(sub.num_views(), 0);
+  for (const auto& o : sub.observations) ++sub_views[o.view];
+  MetricGauge gauge;
+  if (!ChooseMetricGauge(sub, sub_views, &gauge)) return;
+  Poses poses = ToPoses(sub);
+  MetricCamera cam = *camera;
+  const PassResult w =
+      RunPass(options, robust, options.first_pass_function_tolerance, &sub, &poses, &cam);
+  if (!w.usable || !cam.Check()) return;
+  FromPoses(poses, &sub);
+  summary->num_iterations_warmup = w.iterations;
+  summary->num_points_warmup = sub.num_points();
+  *report = StrCat("warm-up on ", sub.num_points(), " points: ", w.termination_type, ": ",
+                   w.message, "; ");
+  r->views = sub.views;
+  *camera = cam;
+  std::vector<std::vector<int>> obs_of(r->num_points());
+  for (size_t k = 0; k < r->observations.size(); ++k) {
+    obs_of[r->observations[k].point].push_back(static_cast<int>(k));
+  }
+  const Eigen::Matrix3d K = cam.K();
+  for (int j = 0; j < r->num_points(); ++j) {
+    if (sub_index[j] >= 0) {
+      r->points[j] = sub.points[sub_index[j]];
+      continue;
+    }
+    Eigen::Vector3d X;
+    const bool dlt = TriangulateMetricDlt(*r, K, obs_of[j], &X);
+    RefineMetricPoint(*r, cam, obs_of[j], options.loss_scale_px, dlt ? &X : nullptr, &r->points[j]);
   }
 }
 
@@ -768,56 +810,7 @@ bool BundleAdjustImpl(const MetricBundleAdjustmentOptions& options,
   const bool robust_first = options.loss != MetricBundleAdjustmentOptions::Loss::kTrivial;
   if (options.warmup_num_points > 0 && r.num_points() > 2 * options.warmup_num_points &&
       s.initial_rms_px > options.warmup_min_rms_px) {
-    // The subset problem: all views, the chosen points (renumbered).
-    const std::vector<int> pts =
-        WarmupPoints(r, options.warmup_num_points, options.warmup_min_observations_per_view);
-    std::vector<int> sub_index(r.num_points(), -1);
-    MetricReconstruction sub;
-    sub.views = r.views;
-    for (size_t k = 0; k < pts.size(); ++k) {
-      sub_index[pts[k]] = static_cast<int>(k);
-      sub.points.push_back(r.points[pts[k]]);
-    }
-    for (const auto& o : r.observations) {
-      if (sub_index[o.point] < 0) continue;
-      ProjectiveObservation so = o;
-      so.point = sub_index[o.point];
-      sub.observations.push_back(so);
-    }
-    std::vector<int> sub_views(r.num_views(), 0);
-    for (const auto& o : sub.observations) ++sub_views[o.view];
-    MetricGauge sub_gauge;
-    if (ChooseMetricGauge(sub, sub_views, &sub_gauge)) {
-      Poses sp = ToPoses(sub);
-      MetricCamera scam = cam;
-      const PassResult w = RunPass(options, robust_first, options.first_pass_function_tolerance,
-                                   &sub, &sp, &scam);
-      if (w.usable && scam.Check()) {
-        FromPoses(sp, &sub);
-        s.num_iterations_warmup = w.iterations;
-        s.num_points_warmup = static_cast<int>(pts.size());
-        report = StrCat("warm-up on ", pts.size(), " points: ", w.termination_type, ": ",
-                        w.message, "; ");
-        r.views = sub.views;
-        cam = scam;
-        // The other points from the new poses (RefineMetricPoint).
-        std::vector<std::vector<int>> obs_of(r.num_points());
-        for (size_t k = 0; k < r.observations.size(); ++k) {
-          obs_of[r.observations[k].point].push_back(static_cast<int>(k));
-        }
-        const Eigen::Matrix3d Kc = cam.K();
-        for (int j = 0; j < r.num_points(); ++j) {
-          if (sub_index[j] >= 0) {
-            r.points[j] = sub.points[sub_index[j]];
-          } else {
-            Eigen::Vector3d X;
-            const bool dlt = TriangulateMetricDlt(r, Kc, obs_of[j], &X);
-            RefineMetricPoint(r, cam, obs_of[j], options.loss_scale_px, dlt ? &X : nullptr,
-                              &r.points[j]);
-          }
-        }
-      }
-    }
+    WarmUp(options, robust_first, &r, &cam, &s, &report);
   }
 
   Poses poses = ToPoses(r);

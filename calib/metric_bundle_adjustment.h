@@ -254,6 +254,14 @@ struct MetricReconstruction {
 bool TriangulateMetricDlt(const MetricReconstruction& r, const Eigen::Matrix3d& K,
                           const std::vector<int>& observations, Eigen::Vector3d* X);
 
+// A mask over r's points: the num_points with the longest tracks (ties by
+// index), then, for each view with fewer than min_observations_per_view
+// observations of them, its longest-track points until it has (or has none
+// left). The metric BA's warm-up subset; the metric registration's seed BA
+// points (min_observations_per_view 0).
+std::vector<char> LongestTrackPoints(const MetricReconstruction& r, int num_points,
+                                     int min_observations_per_view);
+
 // The metric reconstruction of a successful self-calibration: per view the
 // R_i, t_i of result.metric_decompositions (P_i ~ K_i [R_i | t_i]), image_id and
 // name from `projective`, points result.metric_points, observations those of

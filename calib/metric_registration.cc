@@ -102,15 +102,9 @@ MetricRegistrationSummary RegisterInconsistentViews(const Eigen::Matrix3d& K_in,
     if (options.seed_max_num_points > 0) {
       std::vector<int> track(r->num_points(), 0);
       for (const auto& o : seeds.observations) ++track[o.point];
-      std::vector<int> order;
-      for (int j = 0; j < r->num_points(); ++j) {
-        if (track[j] >= 2) order.push_back(j);
-      }
-      if (static_cast<int>(order.size()) > options.seed_max_num_points) {
-        std::stable_sort(order.begin(), order.end(),
-                         [&](int a, int b) { return track[a] > track[b]; });
-        std::vector<char> keep(r->num_points(), 0);
-        for (int k = 0; k < options.seed_max_num_points; ++k) keep[order[k]] = 1;
+      const auto tracks = std::count_if(track.begin(), track.end(), [](int t) { return t >= 2; });
+      if (tracks > options.seed_max_num_points) {
+        const std::vector<char> keep = LongestTrackPoints(seeds, options.seed_max_num_points, 0);
         std::vector<ProjectiveObservation> kept;
         for (const auto& o : seeds.observations) {
           if (keep[o.point]) kept.push_back(o);
