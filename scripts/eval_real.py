@@ -243,10 +243,11 @@ def main():
             # How far our K is from the minimum the true K leads to.
             truth_ba["distance_to_ours"] = errors(ours, K)
             rows.append({"method": f"{row['method']}: bundle_adjuster from true K", "seconds": seconds,
-                         "ok": True, "registered": row["registered"], "centre_rms": None, **truth_ba})
+                         "ok": True, "registered": row["registered"], "centre_rms": None,
+                         "from_truth": True, **truth_ba})
 
     for row in rows:
-        if mapper_seconds and "distance_to_ours" not in row:  # (a BA alone: no ratio)
+        if mapper_seconds and not row.get("from_truth"):  # (a BA alone: no ratio)
             row["time_ratio_vs_mapper"] = row["seconds"] / mapper_seconds
 
     lines = [f"# {args.image_path}", "",
@@ -258,7 +259,7 @@ def main():
         if "df" not in r:
             lines.append(f"| {r['method']} | failed: {' '.join(r.get('error', []))} | | | | | | {r['seconds']:.1f} | |")
             continue
-        if "distance_to_ours" in r:
+        if r.get("from_truth"):
             d = r["distance_to_ours"]
             notes.append(f"{r['method']}: our K is {d['df']:.2f} (focal) / {d['duv']:.2f} (principal point) px "
                          "from the K it converges to")

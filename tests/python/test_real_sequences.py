@@ -22,9 +22,10 @@ COLMAP database can still be a new case, the test is opt-in
 (QUARCH_REAL_SEQUENCE_TESTS=1) so that CI does not depend on COLMAP's
 run-to-run differences. At full resolution (scripts/eval_real.py) df and
 duv were 0.3-6.7 px on earlier sessions' databases; on session 13's castle-P19
-database 14.0 / 8.6 px, which is also where `colmap bundle_adjuster` started
-from the true K lands (eval_real.py --ba_from_truth: within 0.01 px of ours):
-the database's own reprojection-error minimum. At this test's 768 px the
+database 14.0 / 8.6 px (5.4 / 3.2 px since session 14's metric BA warm-up, whose
+kept observations differ by 0.6 %), in both cases where `colmap bundle_adjuster`
+started from the true K lands (eval_real.py --ba_from_truth: within 0.01 px of
+ours): the database's own reprojection-error minimum. At this test's 768 px the
 minimum is a flat valley (session 13, two runs of both sequences:
 bundle_adjuster from the true K ended 4.4-8.7 px from ours in duv, 0.3-1.2 px
 in df, at the same mean reprojection error to 5 digits), so the test checks
