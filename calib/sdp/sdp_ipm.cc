@@ -47,25 +47,34 @@ void Symmetrize(MatrixXd* A) {
 }
 }  // namespace
 
-void ConeProblem::AddBlock(MatrixXd h, const std::vector<int>& vars, std::vector<MatrixXd> coef) {
+void ConeProblem::AddBlock(MatrixXd h, std::vector<int> vars, std::vector<MatrixXd> coef) {
   THROW_CHECK_EQ(vars.size(), coef.size());
   ConeBlock b;
   b.n = static_cast<int>(h.rows());
   Symmetrize(&h);
   b.h = std::move(h);
-  for (size_t j = 0; j < vars.size(); ++j) {
-    THROW_CHECK(vars[j] >= 0 && vars[j] < m);
-    if (coef[j].cwiseAbs().maxCoeff() == 0.0) continue;
-    Symmetrize(&coef[j]);
-    // Merge repeated variables.
-    auto it = std::find(b.vars.begin(), b.vars.end(), vars[j]);
-    if (it != b.vars.end()) {
-      b.coef[it - b.vars.begin()] += coef[j];
-    } else {
-      b.vars.push_back(vars[j]);
-      b.coef.push_back(std::move(coef[j]));
+  b.vars = std::move(vars);
+  b.coef = std::move(coef);
+  // Drop the zero matrices and merge repeated variables, in place.
+  size_t out = 0;
+  for (size_t j = 0; j < b.vars.size(); ++j) {
+    THROW_CHECK(b.vars[j] >= 0 && b.vars[j] < m);
+    if (b.coef[j].cwiseAbs().maxCoeff() == 0.0) continue;
+    Symmetrize(&b.coef[j]);
+    const auto first = b.vars.begin(), last = b.vars.begin() + static_cast<std::ptrdiff_t>(out);
+    const auto it = std::find(first, last, b.vars[j]);
+    if (it != last) {
+      b.coef[it - first] += b.coef[j];
+      continue;
     }
+    if (out != j) {
+      b.vars[out] = b.vars[j];
+      b.coef[out] = std::move(b.coef[j]);
+    }
+    ++out;
   }
+  b.vars.resize(out);
+  b.coef.resize(out);
   blocks.push_back(std::move(b));
 }
 
@@ -454,6 +463,35 @@ inline void SvecRLRt(const Eigen::Matrix2d& R, const Eigen::Vector2d& lam, doubl
   out[2] = M(1, 1);
 }
 
+// The Ruiz equilibration of a cone problem as factors (SolveCone): the
+// problem solved is
+//   c^ = d .* c / gamma,  block k: D_k h_k D_k / rho and D_k C_kj D_k d_j
+//   (D_k = diag(beta_k)),  LP row l: beta_lp(l) (A_lp(l, :) diag(d), h_lp(l) / rho),
+// and x = rho d .* x^, Z_k = gamma D_k Z^_k D_k, z_lp = gamma beta_lp .* z^_lp.
+// The scaled problem is never formed as a ConeProblem: the interior-point
+// state is built from the caller's problem and these factors (before, each
+// solve copied the whole problem, one heap allocation per coefficient
+// matrix, a visible share of a small step SDP's fixed cost).
+struct ConeScaling {
+  VectorXd d;               // per variable
+  VectorXd beta;            // per block row, all blocks (offset[k] + r)
+  std::vector<int> offset;  // block k's first entry in beta
+  VectorXd beta_lp;         // per LP row
+  double gamma = 1.0, rho = 1.0;
+
+  const double* Beta(int k) const { return beta.data() + offset[k]; }
+  // out = D_k M D_k * s (M symmetric n x n, out resized).
+  template <typename Out>
+  void ScaleBlock(int k, const MatrixXd& M, double s, Out* out) const {
+    const int n = static_cast<int>(M.rows());
+    const double* b = Beta(k);
+    out->resize(n, n);
+    for (int c = 0; c < n; ++c) {
+      for (int r = 0; r < n; ++r) (*out)(r, c) = (b[r] * b[c] * s) * M(r, c);
+    }
+  }
+};
+
 struct PairBatch {
   int k = 0;               // number of 2x2 blocks
   std::vector<int> index;  // their indices in ConeProblem::blocks
@@ -471,7 +509,8 @@ template <typename BMat, typename BVec>
 class Ipm {
  public:
   using BlockState = BlockStateT<BMat, BVec>;
-  Ipm(const ConeProblem& P, const SdpOptions& o) : P_(P), o_(o) {}
+  // P as scaled by sc (see ConeScaling).
+  Ipm(const ConeProblem& P, const ConeScaling& sc, const SdpOptions& o) : P_(P), sc_(sc), o_(o) {}
   ConeSolution Run();
 
  private:
@@ -492,9 +531,15 @@ class Ipm {
     for (int p = 0; p < W_.k; ++p) (*z)[W_.index[p]] = Unsvec(W_.z.data() + 3 * p) / divisor;
   }
 
-  const ConeProblem& P_;
+  const ConeProblem& P_;  // the structure (sizes, variables) and, scaled by sc_, the data
+  const ConeScaling& sc_;
   const SdpOptions& o_;
   int m_ = 0;
+  // The scaled objective and LP part (the blocks' scaled data are in their
+  // states: BlockState::h, coef and PairBatch::A, h).
+  VectorXd c_;
+  MatrixXd Alp_;
+  VectorXd hlp_;
   std::vector<BlockState> B_;  // the blocks not in the batch
   PairBatch W_;                // the 2x2 blocks (batch_2x2_blocks)
   VectorXd x_;
@@ -526,7 +571,7 @@ class Ipm {
 
 template <typename BMat, typename BVec>
 void Ipm<BMat, BVec>::ComputeResiduals() {
-  rx_ = -tau_ * P_.c;
+  rx_ = -tau_ * c_;
   double hz = 0.0;
   for (size_t k = 0; k < B_.size(); ++k) {
     BlockState& st = B_[k];
@@ -552,11 +597,11 @@ void Ipm<BMat, BVec>::ComputeResiduals() {
     hz += W_.h.dot(W_.z);
   }
   if (P_.num_lp() > 0) {
-    rx_.noalias() += P_.A_lp.transpose() * zl_;
-    rzl_ = sl_ - tau_ * P_.h_lp - P_.A_lp * x_;
-    hz += P_.h_lp.dot(zl_);
+    rx_.noalias() += Alp_.transpose() * zl_;
+    rzl_ = sl_ - tau_ * hlp_ - Alp_ * x_;
+    hz += hlp_.dot(zl_);
   }
-  rt_ = kappa_ + P_.c.dot(x_) + hz;
+  rt_ = kappa_ + c_.dot(x_) + hz;
 }
 
 template <typename BMat, typename BVec>
@@ -582,8 +627,8 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   }
   if (P_.num_lp() > 0) {
     const VectorXd q = rl_.cwiseInverse();
-    Atl_ = q.asDiagonal() * P_.A_lp;
-    htl_ = q.cwiseProduct(P_.h_lp);
+    Atl_ = q.asDiagonal() * Alp_;
+    htl_ = q.cwiseProduct(hlp_);
   }
   if (m_ == 0) return true;
   M_.setZero(m_, m_);
@@ -754,7 +799,7 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   }
   SolveSchur(rhs, &x1_);
   const VectorXd& x1 = x1_;
-  double t1 = P_.c.dot(x1);
+  double t1 = c_.dot(x1);
   for (size_t k = 0; k < B_.size(); ++k) {
     BlockState& st = B_[k];
     const ConeBlock& b = *st.blk;
@@ -826,7 +871,16 @@ ConeSolution Ipm<BMat, BVec>::Run() {
   m_ = P_.m;
   const int nl = P_.num_lp();
   int nu = nl;
-  double hnorm2 = P_.h_lp.squaredNorm();
+  // The scaled data (ConeScaling).
+  c_ = P_.c.cwiseProduct(sc_.d) / sc_.gamma;
+  if (nl > 0) {
+    Alp_ = sc_.beta_lp.asDiagonal() * P_.A_lp * sc_.d.asDiagonal();
+    hlp_ = sc_.beta_lp.cwiseProduct(P_.h_lp) / sc_.rho;
+  } else {
+    Alp_.resize(0, m_);
+    hlp_.resize(0);
+  }
+  double hnorm2 = hlp_.squaredNorm();
   W_ = PairBatch();
   std::vector<int> generic;
   // The batch stores its rows densely over all m variables (3k x m): for the
@@ -858,17 +912,21 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     W_.lam.assign(W_.k, Eigen::Vector2d::Ones());
     W_.lam_new = W_.lam;
     for (int p = 0; p < W_.k; ++p) {
-      const ConeBlock& b = P_.blocks[W_.index[p]];
-      Svec(b.h, W_.h.data() + 3 * p);
+      const int k = W_.index[p];
+      const ConeBlock& b = P_.blocks[k];
+      Eigen::Matrix2d M;
+      sc_.ScaleBlock(k, b.h, 1.0 / sc_.rho, &M);
+      Svec(M, W_.h.data() + 3 * p);
       for (size_t j = 0; j < b.vars.size(); ++j) {
         double v[3];
-        Svec(b.coef[j], v);
+        sc_.ScaleBlock(k, b.coef[j], sc_.d(b.vars[j]), &M);
+        Svec(M, v);
         for (int i = 0; i < 3; ++i) W_.A(3 * p + i, b.vars[j]) += v[i];
       }
       const double id[3] = {1.0, 0.0, 1.0};
       for (int i = 0; i < 3; ++i) W_.s(3 * p + i) = W_.z(3 * p + i) = id[i];
       nu += 2;
-      hnorm2 += b.h.squaredNorm();
+      hnorm2 += W_.h.segment<3>(3 * p).squaredNorm();
     }
   }
   B_.resize(generic.size());
@@ -885,13 +943,16 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     st.s = st.r;
     st.z = st.r;
     st.At.assign(b.vars.size(), BMat::Zero(b.n, b.n));
-    st.h = b.h;
-    st.coef.assign(b.coef.begin(), b.coef.end());
+    sc_.ScaleBlock(st.index, b.h, 1.0 / sc_.rho, &st.h);
+    st.coef.resize(b.vars.size());
+    for (size_t j = 0; j < b.vars.size(); ++j) {
+      sc_.ScaleBlock(st.index, b.coef[j], sc_.d(b.vars[j]), &st.coef[j]);
+    }
     st.tmp.resize(b.n, b.n);
-    hnorm2 += b.h.squaredNorm();
+    hnorm2 += st.h.squaredNorm();
   }
   const double hnorm = std::max(1.0, std::sqrt(hnorm2));
-  const double cnorm = std::max(1.0, P_.c.norm());
+  const double cnorm = std::max(1.0, c_.norm());
   x_ = VectorXd::Zero(m_);
   tau_ = kappa_ = 1.0;
   sl_ = zl_ = rl_ = laml_ = VectorXd::Ones(nl);
@@ -937,12 +998,12 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     if (status == SdpStatus::kPrimalInfeasible) {
       double hz = W_.k > 0 ? W_.h.dot(W_.z) : 0.0;
       for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
-      if (nl > 0) hz += P_.h_lp.dot(zl_);
+      if (nl > 0) hz += hlp_.dot(zl_);
       StoreDuals(-hz, &sol.z);
       sol.z_lp = zl_ / (-hz);
       sol.x = VectorXd::Zero(m_);
     } else if (status == SdpStatus::kDualInfeasible) {
-      const double cx = P_.c.dot(x_);
+      const double cx = c_.dot(x_);
       sol.x = x_ / (-cx);
       for (size_t k = 0; k < P_.blocks.size(); ++k) {
         sol.z[k] = MatrixXd::Zero(P_.blocks[k].n, P_.blocks[k].n);
@@ -965,10 +1026,10 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     double sz = laml_.squaredNorm();
     for (const BlockState& st : B_) sz += st.lam.squaredNorm();
     for (const Eigen::Vector2d& l : W_.lam) sz += l.squaredNorm();
-    double hz = nl > 0 ? P_.h_lp.dot(zl_) : 0.0;
+    double hz = nl > 0 ? hlp_.dot(zl_) : 0.0;
     for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
     if (W_.k > 0) hz += W_.h.dot(W_.z);
-    const double cx = P_.c.dot(x_);
+    const double cx = c_.dot(x_);
     double rz2 = rzl_.squaredNorm();
     for (const BlockState& st : B_) rz2 += st.rz.squaredNorm();
     if (W_.k > 0) rz2 += W_.rz.squaredNorm();
@@ -1014,7 +1075,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       return finish(SdpStatus::kSolved, "optimal", it);
     }
     if (hz < 0) {
-      const double pinf = (rx_ + tau_ * P_.c).norm() / (-hz) / cnorm;
+      const double pinf = (rx_ + tau_ * c_).norm() / (-hz) / cnorm;
       if (pinf <= o_.infeasibility_tolerance) {
         return finish(SdpStatus::kPrimalInfeasible, "primal infeasible (certificate found)", it);
       }
@@ -1026,7 +1087,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
         r2 += d.squaredNorm();
       }
       if (W_.k > 0) r2 += (W_.rz + tau_ * W_.h).squaredNorm();
-      if (nl > 0) r2 += (rzl_ + tau_ * P_.h_lp).squaredNorm();
+      if (nl > 0) r2 += (rzl_ + tau_ * hlp_).squaredNorm();
       const double dinf = std::sqrt(r2) / (-cx) / hnorm;
       if (dinf <= o_.infeasibility_tolerance) {
         return finish(SdpStatus::kDualInfeasible, "dual infeasible: unbounded (ray found)", it);
@@ -1042,7 +1103,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     }
     {
       VectorXd& rhs2 = rhs_;
-      rhs2 = -P_.c;
+      rhs2 = -c_;
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = *B_[k].blk;
         DispatchSize(B_[k].n, [&](auto nc) {
@@ -1056,7 +1117,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       if (W_.k > 0) rhs2.noalias() -= W_.At.transpose() * W_.ht;
       if (nl > 0) rhs2.noalias() -= Atl_.transpose() * htl_;
       SolveSchur(rhs2, &x2_);
-      t2_ = P_.c.dot(x2_);
+      t2_ = c_.dot(x2_);
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = *B_[k].blk;
         z2_[k].resize(B_[k].n, B_[k].n);
@@ -1195,89 +1256,108 @@ ConeSolution Ipm<BMat, BVec>::Run() {
 }  // namespace
 
 ConeSolution SolveCone(const ConeProblem& P0, const SdpOptions& options) {
-  // Ruiz equilibration: S_k -> beta_k S_k, x = d .* x^, then c, h normalised.
-  ConeProblem P = P0;
-  const int m = P.m;
-  VectorXd d = VectorXd::Ones(m);
-  // Per block a diagonal congruence S_k -> D_k S_k D_k (keeps S_k >= 0).
-  std::vector<VectorXd> beta(P.blocks.size());
-  for (size_t k = 0; k < P.blocks.size(); ++k) beta[k] = VectorXd::Ones(P.blocks[k].n);
-  VectorXd beta_lp = VectorXd::Ones(P.num_lp());
+  // Ruiz equilibration (as factors, see ConeScaling): per pass, each block's
+  // rows and columns by D_k = diag(1 / sqrt(largest |entry| of the row over
+  // the block's coefficient matrices)), a congruence that keeps S_k >= 0,
+  // each LP row likewise, then each variable by 1 / sqrt(its largest
+  // |coefficient|); then c and h normalised (gamma, rho).
+  const int m = P0.m;
+  const int nb = static_cast<int>(P0.blocks.size());
+  ConeScaling sc;
+  sc.d = VectorXd::Ones(m);
+  sc.offset.resize(nb);
+  int rows = 0, max_block = 0;
+  for (int k = 0; k < nb; ++k) {
+    sc.offset[k] = rows;
+    rows += P0.blocks[k].n;
+    max_block = std::max(max_block, P0.blocks[k].n);
+  }
+  sc.beta = VectorXd::Ones(rows);
+  sc.beta_lp = VectorXd::Ones(P0.num_lp());
   if (options.scale) {
+    VectorXd f(max_block), colmax(m);
     for (int pass = 0; pass < options.scaling_passes; ++pass) {
-      for (size_t k = 0; k < P.blocks.size(); ++k) {
-        ConeBlock& b = P.blocks[k];
-        VectorXd rmax = VectorXd::Zero(b.n);
-        for (const MatrixXd& C : b.coef) rmax = rmax.cwiseMax(C.cwiseAbs().rowwise().maxCoeff());
-        VectorXd f = VectorXd::Ones(b.n);
+      // The current scaled coefficient (r, c) of block k, variable j, in
+      // absolute value: beta_r beta_c |C_kj(r, c)| d_j.
+      for (int k = 0; k < nb; ++k) {
+        const ConeBlock& b = P0.blocks[k];
+        double* beta = sc.beta.data() + sc.offset[k];
         for (int r = 0; r < b.n; ++r) {
-          if (rmax(r) > 0) f(r) = 1.0 / std::sqrt(rmax(r));
+          double rmax = 0.0;
+          for (size_t j = 0; j < b.vars.size(); ++j) {
+            const MatrixXd& C = b.coef[j];
+            const double dj = sc.d(b.vars[j]);
+            for (int c = 0; c < b.n; ++c) rmax = std::max(rmax, beta[r] * beta[c] * std::abs(C(r, c)) * dj);
+          }
+          f(r) = rmax > 0 ? 1.0 / std::sqrt(rmax) : 1.0;
         }
-        beta[k] = beta[k].cwiseProduct(f);
-        const MatrixXd ff = f * f.transpose();
-        b.h.array() *= ff.array();
-        for (MatrixXd& C : b.coef) C.array() *= ff.array();
+        for (int r = 0; r < b.n; ++r) beta[r] *= f(r);
       }
-      for (int l = 0; l < P.num_lp(); ++l) {
-        const double rmax = m > 0 ? P.A_lp.row(l).cwiseAbs().maxCoeff() : 0.0;
-        if (rmax > 0) {
-          const double f = 1.0 / std::sqrt(rmax);
-          beta_lp(l) *= f;
-          P.A_lp.row(l) *= f;
-          P.h_lp(l) *= f;
-        }
+      for (int l = 0; l < P0.num_lp(); ++l) {
+        double rmax = 0.0;
+        for (int i = 0; i < m; ++i) rmax = std::max(rmax, sc.beta_lp(l) * std::abs(P0.A_lp(l, i)) * sc.d(i));
+        if (rmax > 0) sc.beta_lp(l) *= 1.0 / std::sqrt(rmax);
       }
-      // Column norms after the row scaling.
-      VectorXd colmax = VectorXd::Zero(m);
-      for (const ConeBlock& b : P.blocks) {
+      // Column maxima after the row scaling.
+      colmax.setZero();
+      for (int k = 0; k < nb; ++k) {
+        const ConeBlock& b = P0.blocks[k];
+        const double* beta = sc.Beta(k);
         for (size_t j = 0; j < b.vars.size(); ++j) {
-          colmax(b.vars[j]) = std::max(colmax(b.vars[j]), b.coef[j].cwiseAbs().maxCoeff());
+          const MatrixXd& C = b.coef[j];
+          const int v = b.vars[j];
+          for (int c = 0; c < b.n; ++c) {
+            for (int r = 0; r < b.n; ++r) {
+              colmax(v) = std::max(colmax(v), beta[r] * beta[c] * std::abs(C(r, c)) * sc.d(v));
+            }
+          }
         }
       }
-      if (P.num_lp() > 0) colmax = colmax.cwiseMax(P.A_lp.cwiseAbs().colwise().maxCoeff().transpose());
+      for (int l = 0; l < P0.num_lp(); ++l) {
+        for (int i = 0; i < m; ++i) {
+          colmax(i) = std::max(colmax(i), sc.beta_lp(l) * std::abs(P0.A_lp(l, i)) * sc.d(i));
+        }
+      }
       for (int i = 0; i < m; ++i) {
-        if (colmax(i) > 0) {
-          const double f = 1.0 / std::sqrt(colmax(i));
-          d(i) *= f;
-          if (P.num_lp() > 0) P.A_lp.col(i) *= f;
-        }
-      }
-      // Apply the column factor of this pass to the blocks.
-      for (ConeBlock& b : P.blocks) {
-        for (size_t j = 0; j < b.vars.size(); ++j) {
-          const double cm = colmax(b.vars[j]);
-          if (cm > 0) b.coef[j] *= 1.0 / std::sqrt(cm);
-        }
+        if (colmax(i) > 0) sc.d(i) *= 1.0 / std::sqrt(colmax(i));
       }
     }
   }
-  P.c = P0.c.cwiseProduct(d);
-  double gamma = P.c.size() > 0 ? P.c.cwiseAbs().maxCoeff() : 0.0;
-  if (!(gamma > 0) || !options.scale) gamma = 1.0;
-  P.c /= gamma;
-  double rho = P.num_lp() > 0 ? P.h_lp.cwiseAbs().maxCoeff() : 0.0;
-  for (const ConeBlock& b : P.blocks) rho = std::max(rho, b.h.cwiseAbs().maxCoeff());
-  if (!(rho > 0) || !options.scale) rho = 1.0;
-  for (ConeBlock& b : P.blocks) b.h /= rho;
-  P.h_lp /= rho;
+  if (options.scale) {
+    const double gamma = m > 0 ? P0.c.cwiseProduct(sc.d).cwiseAbs().maxCoeff() : 0.0;
+    if (gamma > 0) sc.gamma = gamma;
+    double rho = 0.0;
+    for (int l = 0; l < P0.num_lp(); ++l) rho = std::max(rho, sc.beta_lp(l) * std::abs(P0.h_lp(l)));
+    for (int k = 0; k < nb; ++k) {
+      const ConeBlock& b = P0.blocks[k];
+      const double* beta = sc.Beta(k);
+      for (int c = 0; c < b.n; ++c) {
+        for (int r = 0; r < b.n; ++r) rho = std::max(rho, beta[r] * beta[c] * std::abs(b.h(r, c)));
+      }
+    }
+    if (rho > 0) sc.rho = rho;
+  }
+  const double gamma = sc.gamma, rho = sc.rho;
 
-  int max_block = 0;
-  for (const ConeBlock& b : P.blocks) max_block = std::max(max_block, b.n);
-  ConeSolution s = max_block <= kMaxSmallBlock ? Ipm<SmallMat, SmallVec>(P, options).Run()
-                                               : Ipm<MatrixXd, VectorXd>(P, options).Run();
+  ConeSolution s = max_block <= kMaxSmallBlock ? Ipm<SmallMat, SmallVec>(P0, sc, options).Run()
+                                               : Ipm<MatrixXd, VectorXd>(P0, sc, options).Run();
 
   // Undo: x = rho d .* x^ (a ray: d .* x^), Z_k = gamma beta_k Z^_k.
   if (s.status == SdpStatus::kDualInfeasible) {
-    s.x = s.x.cwiseProduct(d);
+    s.x = s.x.cwiseProduct(sc.d);
     const double cx = P0.c.dot(s.x);
     if (cx < 0) s.x /= -cx;
   } else {
-    s.x = rho * s.x.cwiseProduct(d);
+    s.x = rho * s.x.cwiseProduct(sc.d);
   }
   for (size_t k = 0; k < s.z.size(); ++k) {
-    s.z[k] = gamma * beta[k].asDiagonal() * s.z[k] * beta[k].asDiagonal();
+    const double* beta = sc.Beta(static_cast<int>(k));
+    MatrixXd& Z = s.z[k];
+    for (int c = 0; c < Z.cols(); ++c) {
+      for (int r = 0; r < Z.rows(); ++r) Z(r, c) *= gamma * beta[r] * beta[c];
+    }
   }
-  if (s.z_lp.size() > 0) s.z_lp = gamma * s.z_lp.cwiseProduct(beta_lp);
+  if (s.z_lp.size() > 0) s.z_lp = gamma * s.z_lp.cwiseProduct(sc.beta_lp);
   if (s.status == SdpStatus::kPrimalInfeasible) {
     double hz = P0.num_lp() > 0 ? P0.h_lp.dot(s.z_lp) : 0.0;
     for (size_t k = 0; k < s.z.size(); ++k) hz += P0.blocks[k].h.cwiseProduct(s.z[k]).sum();

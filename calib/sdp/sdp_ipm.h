@@ -36,10 +36,10 @@ struct ConeProblem {
   Eigen::VectorXd h_lp;
 
   int num_lp() const { return static_cast<int>(h_lp.size()); }
-  // Adds a block; zero coefficient matrices are dropped. The matrices are
-  // taken over (moved from), then symmetrised in place.
-  void AddBlock(Eigen::MatrixXd h, const std::vector<int>& vars,
-                std::vector<Eigen::MatrixXd> coef);
+  // Adds a block; zero coefficient matrices are dropped and repeated
+  // variables merged. The vectors and matrices are taken over (pass them
+  // with std::move to avoid copies), then symmetrised in place.
+  void AddBlock(Eigen::MatrixXd h, std::vector<int> vars, std::vector<Eigen::MatrixXd> coef);
   void AddLpRow(const Eigen::VectorXd& a, double h);
 };
 

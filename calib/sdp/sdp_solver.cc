@@ -43,28 +43,41 @@ double NegativePart(const MatrixXd& S) {
   return std::max(0.0, -MinEigenvalue(S));
 }
 
-void AddAffineBlock(const AffineMatrix& F, ConeProblem* P) {
-  // All coefficient matrices in one pass over the entries.
+// F as a block of P: its constant and the coefficient matrices of the
+// variables it uses (found first, so that only those are allocated). `used`
+// is a work vector (any size).
+void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* used) {
   const int n = F.rows();
   const int nv = std::min(F.num_vars(), P->m);
-  std::vector<MatrixXd> all(nv, MatrixXd::Zero(n, n));
-  MatrixXd h(n, n);
+  used->assign(nv, -1);
+  std::vector<int> vars;
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) {
       const AffineExpr& e = F(i, j);
-      h(i, j) = e.constant();
       const int ne = std::min(e.num_vars(), nv);
-      for (int v = 0; v < ne; ++v) all[v](i, j) = e.coeffs()(v);
+      for (int v = 0; v < ne; ++v) {
+        if (e.coeffs()(v) != 0.0 && (*used)[v] < 0) (*used)[v] = 0;
+      }
     }
   }
-  std::vector<int> vars;
-  std::vector<MatrixXd> coef;
   for (int v = 0; v < nv; ++v) {
-    if (all[v].cwiseAbs().maxCoeff() == 0.0) continue;
+    if ((*used)[v] < 0) continue;
+    (*used)[v] = static_cast<int>(vars.size());
     vars.push_back(v);
-    coef.push_back(std::move(all[v]));
   }
-  P->AddBlock(std::move(h), vars, std::move(coef));
+  std::vector<MatrixXd> coef(vars.size(), MatrixXd::Zero(n, n));
+  MatrixXd h(n, n);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      const AffineExpr& e = F(i, j);
+      h(i, j) = e.constant();
+      const int ne = std::min(e.num_vars(), nv);
+      for (int v = 0; v < ne; ++v) {
+        if ((*used)[v] >= 0) coef[(*used)[v]](i, j) = e.coeffs()(v);
+      }
+    }
+  }
+  P->AddBlock(std::move(h), std::move(vars), std::move(coef));
 }
 
 VectorXd ExprCoeffs(const AffineExpr& e, int m) {
@@ -108,7 +121,7 @@ SdpModel LinearizeLogDet(const SdpModel& model) {
     L.Set(1, 1, G(1, 1));
     L.Set(2, 2, G(1, 1));
     L.Set(0, 2, t);
-    lin.AddLmi(L);
+    lin.AddLmi(std::move(L));
     lin.SetObjective(-t);
     return lin;
   }
@@ -129,7 +142,7 @@ SdpModel LinearizeLogDet(const SdpModel& model) {
       }
     }
   }
-  lin.AddLmi(L);
+  lin.AddLmi(std::move(L));
   const AffineExpr t = AffineExpr::Var(lin.AddVariable());
   int k = 1;
   while (k < n) k *= 2;
@@ -143,7 +156,7 @@ SdpModel LinearizeLogDet(const SdpModel& model) {
       T.Set(0, 0, level[i]);
       T.Set(1, 1, level[i + 1]);
       T.Set(0, 1, w);
-      lin.AddLmi(T);
+      lin.AddLmi(std::move(T));
       next.push_back(w);
     }
     level = next;
@@ -161,24 +174,44 @@ Compiled Compile(const SdpModel& model) {
   ConeProblem& P = C.P;
   P.m = m;
   P.c = VectorXd::Zero(m);
-  P.A_lp.resize(0, m);
   P.c.head(model.num_vars()) = model.objective_coeffs();
   C.objective_constant = model.objective_constant();
+  // The LP rows (1x1 LMIs, then the inequalities), allocated once.
+  int num_lp = model.num_inequalities(), num_blocks = 0;
+  for (int k = 0; k < model.num_lmis(); ++k) {
+    if (model.lmi(k).rows() == 1) {
+      ++num_lp;
+    } else {
+      ++num_blocks;
+    }
+  }
+  P.A_lp = MatrixXd::Zero(num_lp, m);
+  P.h_lp.resize(num_lp);
+  P.blocks.reserve(num_blocks);
+  C.lmi_block.reserve(model.num_lmis());
+  C.lmi_lp.reserve(model.num_lmis());
+  C.ineq_lp.reserve(model.num_inequalities());
+  int lp = 0;
+  auto lp_row = [&](const AffineExpr& e) {
+    THROW_CHECK_LE(e.num_vars(), m);
+    P.A_lp.row(lp).head(e.num_vars()) = e.coeffs().transpose();
+    P.h_lp(lp) = e.constant();
+    return lp++;
+  };
+  std::vector<int> used;
   for (int k = 0; k < model.num_lmis(); ++k) {
     const AffineMatrix& F = model.lmi(k);
     if (F.rows() == 1) {
       C.lmi_block.push_back(-1);
-      C.lmi_lp.push_back(P.num_lp());
-      P.AddLpRow(ExprCoeffs(F(0, 0), m), F(0, 0).constant());
+      C.lmi_lp.push_back(lp_row(F(0, 0)));
     } else {
       C.lmi_block.push_back(static_cast<int>(P.blocks.size()));
       C.lmi_lp.push_back(-1);
-      AddAffineBlock(F, &P);
+      AddAffineBlock(F, &P, &used);
     }
   }
   for (int l = 0; l < model.num_inequalities(); ++l) {
-    C.ineq_lp.push_back(P.num_lp());
-    P.AddLpRow(ExprCoeffs(model.inequality(l), m), model.inequality(l).constant());
+    C.ineq_lp.push_back(lp_row(model.inequality(l)));
   }
   C.E = MatrixXd::Zero(model.num_equalities(), m);
   C.f = VectorXd::Zero(model.num_equalities());
@@ -204,6 +237,12 @@ MatrixXd BlockSlack(const ConeBlock& b, const VectorXd& x) {
   MatrixXd S = b.h;
   for (size_t j = 0; j < b.vars.size(); ++j) S += x(b.vars[j]) * b.coef[j];
   return S;
+}
+
+// *S = BlockSlack(b, x), reusing *S's storage.
+void BlockSlackInto(const ConeBlock& b, const VectorXd& x, MatrixXd* S) {
+  *S = b.h;
+  for (size_t j = 0; j < b.vars.size(); ++j) S->noalias() += x(b.vars[j]) * b.coef[j];
 }
 
 // Least-squares y with E'y ~ r.
@@ -249,11 +288,12 @@ SdpResult SolveSdp(const SdpModel& model, const SdpOptions& options) {
   MatrixXd N;
   ConeProblem P1;
   const ConeProblem* Psolve = &P0;
-  auto fill_user_duals = [&](const std::vector<MatrixXd>& Z, const VectorXd& zl, const VectorXd& y) {
+  // (Takes the blocks' duals over: Z is left empty.)
+  auto fill_user_duals = [&](std::vector<MatrixXd>& Z, const VectorXd& zl, const VectorXd& y) {
     result.lmi_duals.assign(model.num_lmis(), MatrixXd());
     for (int k = 0; k < model.num_lmis(); ++k) {
       if (C.lmi_block[k] >= 0) {
-        result.lmi_duals[k] = Z[C.lmi_block[k]];
+        result.lmi_duals[k] = std::move(Z[C.lmi_block[k]]);
       } else {
         result.lmi_duals[k] = MatrixXd::Constant(1, 1, zl(C.lmi_lp[k]));
       }
@@ -299,7 +339,7 @@ SdpResult SolveSdp(const SdpModel& model, const SdpOptions& options) {
           coef.push_back(Cj);
         }
       }
-      P1.AddBlock(std::move(h), vars, std::move(coef));
+      P1.AddBlock(std::move(h), std::move(vars), std::move(coef));
     }
     P1.A_lp = P0.A_lp * N;
     P1.h_lp = P0.h_lp + P0.A_lp * x0;
@@ -350,15 +390,16 @@ SdpResult SolveSdp(const SdpModel& model, const SdpOptions& options) {
 
   // Solved or stopped: x, duals, residuals on the caller's problem.
   if (p > 0) y = SolveEt(C.E, P0.c - g);
-  fill_user_duals(s.z, s.z_lp, y);
   result.x = x.head(model.num_vars());
   double pres = 0.0, gap = 0.0, hz = 0.0;
+  MatrixXd S;
   for (size_t k = 0; k < P0.blocks.size(); ++k) {
-    const MatrixXd S = BlockSlack(P0.blocks[k], x);
+    BlockSlackInto(P0.blocks[k], x, &S);
     pres = std::max(pres, NegativePart(S));
     gap += S.cwiseProduct(s.z[k]).sum();
     hz += P0.blocks[k].h.cwiseProduct(s.z[k]).sum();
   }
+  fill_user_duals(s.z, s.z_lp, y);
   if (P0.num_lp() > 0) {
     const VectorXd sl = P0.h_lp + P0.A_lp * x;
     pres = std::max(pres, -sl.minCoeff());
