@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "calib/util/check.h"
 
@@ -136,7 +137,7 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
         Q.Set(0, 0, AffineExpr(1.0));
         Q.Set(0, 1, AffineExpr::Var(r));
         Q.Set(1, 1, AffineExpr::Var(3 + r));
-        model.AddLmi(Q);
+        model.AddLmi(std::move(Q));
       }
       const Eigen::Vector4d p = Plane(*x + d_free);
       for (const auto& lmi : lmis) {
@@ -144,7 +145,7 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
         Lm.Set(0, 0, AffineExpr::Dot(D.transpose() * lmi.va.head<3>(), 0, p.dot(lmi.va)));
         Lm.Set(0, 1, AffineExpr::Dot(D.transpose() * lmi.vb.head<3>(), 0, p.dot(lmi.vb)));
         Lm.Set(1, 1, AffineExpr::Dot(D.transpose() * lmi.vc.head<3>(), 0, p.dot(lmi.vc)));
-        model.AddLmi(Lm);
+        model.AddLmi(std::move(Lm));
       }
       model.SetObjective(AffineExpr::Var(3) + AffineExpr::Var(4) + AffineExpr::Var(5));
       const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);

@@ -48,7 +48,7 @@ class AffineExpr {
  public:
   AffineExpr() = default;
   AffineExpr(double constant);  // NOLINT: implicit on purpose (2.0 * x + 1.0)
-  AffineExpr(double constant, const Eigen::VectorXd& coeffs);
+  AffineExpr(double constant, Eigen::VectorXd coeffs);
 
   // The variable x_i.
   static AffineExpr Var(int i);
@@ -92,7 +92,7 @@ class AffineMatrix {
 
   int rows() const { return n_; }
   const AffineExpr& operator()(int i, int j) const;
-  void Set(int i, int j, const AffineExpr& e);
+  void Set(int i, int j, AffineExpr e);
 
   // Largest variable index used, plus one.
   int num_vars() const;
@@ -106,7 +106,10 @@ class AffineMatrix {
 
  private:
   int n_ = 0;
-  std::vector<AffineExpr> entries_;  // row-major n x n, kept symmetric
+  // The upper triangle, row by row ((i, j), i <= j, at Index(i, j)): the
+  // matrix is symmetric, so (j, i) is the same entry.
+  size_t Index(int i, int j) const;
+  std::vector<AffineExpr> entries_;
 };
 
 AffineMatrix operator+(AffineMatrix a, const AffineMatrix& b);
@@ -129,6 +132,7 @@ class SdpModel {
   // Z_k in SdpResult::lmi_duals[k]). A 1x1 LMI is allowed (it is then solved
   // as a linear inequality internally but keeps its LMI index).
   int AddLmi(const AffineMatrix& F);
+  int AddLmi(AffineMatrix&& F);  // takes F over
   // Raw form F0 + sum_i x_i F[i] >= 0.
   int AddLmi(const Eigen::MatrixXd& F0, const std::vector<Eigen::MatrixXd>& F);
   // e(x) >= 0. Returns the index in SdpResult::inequality_duals.

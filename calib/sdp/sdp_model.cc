@@ -2,6 +2,7 @@
 // SdpModel.
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include <Eigen/Cholesky>
 
@@ -14,21 +15,21 @@ namespace quarch {
 
 AffineExpr::AffineExpr(double constant) : constant_(constant) {}
 
-AffineExpr::AffineExpr(double constant, const Eigen::VectorXd& coeffs)
-    : constant_(constant), coeffs_(coeffs) {}
+AffineExpr::AffineExpr(double constant, Eigen::VectorXd coeffs)
+    : constant_(constant), coeffs_(std::move(coeffs)) {}
 
 AffineExpr AffineExpr::Var(int i) {
   THROW_CHECK_GE(i, 0);
   Eigen::VectorXd c = Eigen::VectorXd::Zero(i + 1);
   c(i) = 1.0;
-  return AffineExpr(0.0, c);
+  return AffineExpr(0.0, std::move(c));
 }
 
 AffineExpr AffineExpr::Dot(const Eigen::VectorXd& a, int first, double constant) {
   THROW_CHECK_GE(first, 0);
   Eigen::VectorXd c = Eigen::VectorXd::Zero(first + a.size());
   c.tail(a.size()) = a;
-  return AffineExpr(constant, c);
+  return AffineExpr(constant, std::move(c));
 }
 
 double AffineExpr::Evaluate(const Eigen::VectorXd& x) const {
@@ -67,8 +68,16 @@ AffineExpr operator*(AffineExpr a, double s) { return a *= s; }
 
 // --------------------------------------------------------------- AffineMatrix
 
-AffineMatrix::AffineMatrix(int n) : n_(n), entries_(static_cast<size_t>(n) * n) {
+AffineMatrix::AffineMatrix(int n) : n_(n) {
   THROW_CHECK_GE(n, 0);
+  entries_.resize(static_cast<size_t>(n) * (n + 1) / 2);
+}
+
+size_t AffineMatrix::Index(int i, int j) const {
+  if (i > j) std::swap(i, j);
+  // Rows 0 .. i-1 of the upper triangle hold n + (n - 1) + ... + (n - i + 1)
+  // entries.
+  return static_cast<size_t>(i) * (2 * n_ - i + 1) / 2 + (j - i);
 }
 
 AffineMatrix AffineMatrix::FromCoefficients(const Eigen::MatrixXd& F0,
@@ -96,13 +105,12 @@ AffineMatrix AffineMatrix::Constant(const Eigen::MatrixXd& M) {
 
 const AffineExpr& AffineMatrix::operator()(int i, int j) const {
   THROW_CHECK(i >= 0 && i < n_ && j >= 0 && j < n_) << "index (" << i << ", " << j << ")";
-  return entries_[static_cast<size_t>(i) * n_ + j];
+  return entries_[Index(i, j)];
 }
 
-void AffineMatrix::Set(int i, int j, const AffineExpr& e) {
+void AffineMatrix::Set(int i, int j, AffineExpr e) {
   THROW_CHECK(i >= 0 && i < n_ && j >= 0 && j < n_) << "index (" << i << ", " << j << ")";
-  entries_[static_cast<size_t>(i) * n_ + j] = e;
-  entries_[static_cast<size_t>(j) * n_ + i] = e;
+  entries_[Index(i, j)] = std::move(e);
 }
 
 int AffineMatrix::num_vars() const {
@@ -172,6 +180,13 @@ int SdpModel::AddLmi(const AffineMatrix& F) {
   THROW_CHECK_GE(F.rows(), 1);
   Touch(F.num_vars());
   lmis_.push_back(F);
+  return static_cast<int>(lmis_.size()) - 1;
+}
+
+int SdpModel::AddLmi(AffineMatrix&& F) {
+  THROW_CHECK_GE(F.rows(), 1);
+  Touch(F.num_vars());
+  lmis_.push_back(std::move(F));
   return static_cast<int>(lmis_.size()) - 1;
 }
 
