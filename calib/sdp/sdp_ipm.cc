@@ -261,7 +261,7 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
       if (ev(0) > 1e-6 * emax && std::isfinite(emax)) {
         *lam = ev.cwiseSqrt();
         const BVec isq = lam->cwiseSqrt().cwiseInverse();
-        const BVec il = lam->cwiseInverse();
+        const BVec il = isq.cwiseAbs2();  // 1 / lam
         const Mat U = P * V * il.asDiagonal();
         *rt = Ls * V * isq.asDiagonal();
         *Qt = isq.asDiagonal() * U.transpose() * Lz.transpose();
@@ -556,6 +556,7 @@ class Ipm {
   Eigen::HouseholderQR<MatrixXd> qr_;
   int rows_ = 0;  // rows of A~ in S_ (without the regularisation rows)
   MatrixXd R_;    // R'R = M = A~'A~ (+ tiny regularisation)
+  VectorXd Rinv_diag_;  // 1 / diag(R_) (SolveSchur multiplies: 6 solves per iteration)
   MatrixXd M_;    // M (lower triangle, unregularised)
   bool use_qr_ = false;  // R_ from the QR of S_ (M ill conditioned)
   Eigen::LLT<MatrixXd> llt_;
@@ -626,9 +627,8 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     W_.rzt.segment<3>(3 * p).noalias() = T * W_.rz.segment<3>(3 * p);
   }
   if (P_.num_lp() > 0) {
-    const VectorXd q = rl_.cwiseInverse();
-    Atl_ = q.asDiagonal() * Alp_;
-    htl_ = q.cwiseProduct(hlp_);
+    Atl_ = rl_.cwiseInverse().asDiagonal() * Alp_;
+    htl_ = hlp_.cwiseQuotient(rl_);
   }
   if (m_ == 0) return true;
   M_.setZero(m_, m_);
@@ -679,6 +679,7 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     const auto d = llt_.matrixLLT().diagonal();
     if (d.allFinite() && d.minCoeff() > kCholeskyMinDiagonalRatio * d.maxCoeff()) {
       R_ = llt_.matrixU();
+      Rinv_diag_ = R_.diagonal().cwiseInverse();
       return true;
     }
   }
@@ -714,6 +715,7 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   for (int i = 0; i < m_; ++i) {
     if (!(std::abs(R_(i, i)) > 0) || !std::isfinite(R_(i, i))) return false;
   }
+  Rinv_diag_ = R_.diagonal().cwiseInverse();
   return true;
 }
 
@@ -726,20 +728,24 @@ void Ipm<BMat, BVec>::SolveSchur(const VectorXd& b, VectorXd* x) {
   // R'R y = v in place: forward substitution with R', back substitution with
   // R (plain loops: for the few variables of these problems Eigen's
   // triangular solver spends more on its dispatch than on the arithmetic).
+  // The diagonal's reciprocals are precomputed (FactorSchur): with a
+  // division per row the substitutions, a chain of long-latency divisions,
+  // were ~14 % of a 4-view LM step SDP's profile.
   auto solve = [&](VectorXd* v) {
     double* y = v->data();
     const double* R = R_.data();
+    const double* rd = Rinv_diag_.data();
     const int m = m_;
     for (int i = 0; i < m; ++i) {
       double t = y[i];
       const double* col = R + static_cast<size_t>(i) * m;  // R(0..i, i)
       for (int k = 0; k < i; ++k) t -= col[k] * y[k];
-      y[i] = t / col[i];
+      y[i] = t * rd[i];
     }
     for (int i = m - 1; i >= 0; --i) {
       double t = y[i];
       for (int k = i + 1; k < m; ++k) t -= R[static_cast<size_t>(k) * m + i] * y[k];
-      y[i] = t / R[static_cast<size_t>(i) * m + i];
+      y[i] = t * rd[i];
     }
   };
   *x = b;
@@ -1240,10 +1246,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       SvecRLRt(W_.Q[p].transpose(), W_.lam[p], W_.z.data() + 3 * p);
     }
     if (nl > 0) {
-      const VectorXd snew = rl_.cwiseProduct(laml_ + alpha * dsl_);
-      const VectorXd znew = (laml_ + alpha * dzl_).cwiseQuotient(rl_);
-      sl_ = snew;
-      zl_ = znew;
+      sl_ = rl_.cwiseProduct(laml_ + alpha * dsl_);
+      zl_ = (laml_ + alpha * dzl_).cwiseQuotient(rl_);
       rl_ = sl_.cwiseQuotient(zl_).cwiseSqrt();
       laml_ = sl_.cwiseProduct(zl_).cwiseSqrt();
     }
