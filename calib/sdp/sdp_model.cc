@@ -37,21 +37,29 @@ double AffineExpr::Evaluate(const Eigen::VectorXd& x) const {
   return constant_ + coeffs_.dot(x.head(coeffs_.size()));
 }
 
+namespace {
+// Extends *v with zeros to at least n entries.
+void GrowWithZeros(Eigen::VectorXd* v, Eigen::Index n) {
+  if (n <= v->size()) return;
+  const Eigen::Index old = v->size();
+  v->conservativeResize(n);
+  v->tail(n - old).setZero();
+}
+}  // namespace
+
 AffineExpr& AffineExpr::operator+=(const AffineExpr& other) {
   constant_ += other.constant_;
-  if (other.coeffs_.size() > coeffs_.size()) {
-    const Eigen::Index old = coeffs_.size();
-    coeffs_.conservativeResize(other.coeffs_.size());
-    coeffs_.tail(coeffs_.size() - old).setZero();
-  }
+  GrowWithZeros(&coeffs_, other.coeffs_.size());
   coeffs_.head(other.coeffs_.size()) += other.coeffs_;
   return *this;
 }
 
 AffineExpr& AffineExpr::operator-=(const AffineExpr& other) {
-  AffineExpr neg = other;
-  neg *= -1.0;
-  return *this += neg;
+  // As += of -other (x - y = x + (-y) exactly), without the negated copy.
+  constant_ -= other.constant_;
+  GrowWithZeros(&coeffs_, other.coeffs_.size());
+  coeffs_.head(other.coeffs_.size()) -= other.coeffs_;
+  return *this;
 }
 
 AffineExpr& AffineExpr::operator*=(double s) {
