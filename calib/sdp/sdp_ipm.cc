@@ -480,6 +480,19 @@ struct ConeScaling {
   double gamma = 1.0, rho = 1.0;
 
   const double* Beta(int k) const { return beta.data() + offset[k]; }
+  // max |(D_k M D_k)(r, c)| s over the entries (M n x n).
+  double MaxScaledEntry(int k, const MatrixXd& M, double s) const {
+    const double* b = Beta(k);
+    double v = 0.0;
+    for (int c = 0; c < M.cols(); ++c) {
+      for (int r = 0; r < M.rows(); ++r) v = std::max(v, b[r] * b[c] * std::abs(M(r, c)) * s);
+    }
+    return v;
+  }
+  // |A_lp(l, i)| scaled: beta_lp(l) |A_lp(l, i)| d(i).
+  double ScaledLpEntry(const MatrixXd& A_lp, int l, int i) const {
+    return beta_lp(l) * std::abs(A_lp(l, i)) * d(i);
+  }
   // out = D_k M D_k * s (M symmetric n x n, out resized).
   template <typename Out>
   void ScaleBlock(int k, const MatrixXd& M, double s, Out* out) const {
@@ -1299,28 +1312,20 @@ ConeSolution SolveCone(const ConeProblem& P0, const SdpOptions& options) {
       }
       for (int l = 0; l < P0.num_lp(); ++l) {
         double rmax = 0.0;
-        for (int i = 0; i < m; ++i) rmax = std::max(rmax, sc.beta_lp(l) * std::abs(P0.A_lp(l, i)) * sc.d(i));
+        for (int i = 0; i < m; ++i) rmax = std::max(rmax, sc.ScaledLpEntry(P0.A_lp, l, i));
         if (rmax > 0) sc.beta_lp(l) *= 1.0 / std::sqrt(rmax);
       }
       // Column maxima after the row scaling.
       colmax.setZero();
       for (int k = 0; k < nb; ++k) {
         const ConeBlock& b = P0.blocks[k];
-        const double* beta = sc.Beta(k);
         for (size_t j = 0; j < b.vars.size(); ++j) {
-          const MatrixXd& C = b.coef[j];
           const int v = b.vars[j];
-          for (int c = 0; c < b.n; ++c) {
-            for (int r = 0; r < b.n; ++r) {
-              colmax(v) = std::max(colmax(v), beta[r] * beta[c] * std::abs(C(r, c)) * sc.d(v));
-            }
-          }
+          colmax(v) = std::max(colmax(v), sc.MaxScaledEntry(k, b.coef[j], sc.d(v)));
         }
       }
       for (int l = 0; l < P0.num_lp(); ++l) {
-        for (int i = 0; i < m; ++i) {
-          colmax(i) = std::max(colmax(i), sc.beta_lp(l) * std::abs(P0.A_lp(l, i)) * sc.d(i));
-        }
+        for (int i = 0; i < m; ++i) colmax(i) = std::max(colmax(i), sc.ScaledLpEntry(P0.A_lp, l, i));
       }
       for (int i = 0; i < m; ++i) {
         if (colmax(i) > 0) sc.d(i) *= 1.0 / std::sqrt(colmax(i));
@@ -1332,13 +1337,7 @@ ConeSolution SolveCone(const ConeProblem& P0, const SdpOptions& options) {
     if (gamma > 0) sc.gamma = gamma;
     double rho = 0.0;
     for (int l = 0; l < P0.num_lp(); ++l) rho = std::max(rho, sc.beta_lp(l) * std::abs(P0.h_lp(l)));
-    for (int k = 0; k < nb; ++k) {
-      const ConeBlock& b = P0.blocks[k];
-      const double* beta = sc.Beta(k);
-      for (int c = 0; c < b.n; ++c) {
-        for (int r = 0; r < b.n; ++r) rho = std::max(rho, beta[r] * beta[c] * std::abs(b.h(r, c)));
-      }
-    }
+    for (int k = 0; k < nb; ++k) rho = std::max(rho, sc.MaxScaledEntry(k, P0.blocks[k].h, 1.0));
     if (rho > 0) sc.rho = rho;
   }
   const double gamma = sc.gamma, rho = sc.rho;

@@ -184,12 +184,7 @@ AffineMatrix SdpModel::AddSymmetricMatrixVariable(int n) {
   return Z;
 }
 
-int SdpModel::AddLmi(const AffineMatrix& F) {
-  THROW_CHECK_GE(F.rows(), 1);
-  Touch(F.num_vars());
-  lmis_.push_back(F);
-  return static_cast<int>(lmis_.size()) - 1;
-}
+int SdpModel::AddLmi(const AffineMatrix& F) { return AddLmi(AffineMatrix(F)); }
 
 int SdpModel::AddLmi(AffineMatrix&& F) {
   THROW_CHECK_GE(F.rows(), 1);

@@ -51,8 +51,9 @@ void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* use
   const int nv = std::min(F.num_vars(), P->m);
   used->assign(nv, -1);
   std::vector<int> vars;
-  for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < n; ++j) {
+  // F is symmetric (one stored entry per pair (i, j)): the upper triangle.
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i <= j; ++i) {
       const AffineExpr& e = F(i, j);
       const int ne = std::min(e.num_vars(), nv);
       for (int v = 0; v < ne; ++v) {
@@ -68,12 +69,12 @@ void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* use
   std::vector<MatrixXd> coef(vars.size(), MatrixXd::Zero(n, n));
   MatrixXd h(n, n);
   for (int j = 0; j < n; ++j) {
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i <= j; ++i) {
       const AffineExpr& e = F(i, j);
-      h(i, j) = e.constant();
+      h(i, j) = h(j, i) = e.constant();
       const int ne = std::min(e.num_vars(), nv);
       for (int v = 0; v < ne; ++v) {
-        if ((*used)[v] >= 0) coef[(*used)[v]](i, j) = e.coeffs()(v);
+        if ((*used)[v] >= 0) coef[(*used)[v]](i, j) = coef[(*used)[v]](j, i) = e.coeffs()(v);
       }
     }
   }
@@ -233,16 +234,16 @@ VectorXd ApplyAt(const ConeProblem& P, const std::vector<MatrixXd>& Z, const Vec
   return g;
 }
 
-MatrixXd BlockSlack(const ConeBlock& b, const VectorXd& x) {
-  MatrixXd S = b.h;
-  for (size_t j = 0; j < b.vars.size(); ++j) S += x(b.vars[j]) * b.coef[j];
-  return S;
-}
-
-// *S = BlockSlack(b, x), reusing *S's storage.
+// *S = h + sum_j x_{vars[j]} coef[j] of block b, reusing *S's storage.
 void BlockSlackInto(const ConeBlock& b, const VectorXd& x, MatrixXd* S) {
   *S = b.h;
   for (size_t j = 0; j < b.vars.size(); ++j) S->noalias() += x(b.vars[j]) * b.coef[j];
+}
+
+MatrixXd BlockSlack(const ConeBlock& b, const VectorXd& x) {
+  MatrixXd S;
+  BlockSlackInto(b, x, &S);
+  return S;
 }
 
 // Least-squares y with E'y ~ r.
