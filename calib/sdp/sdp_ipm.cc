@@ -207,8 +207,73 @@ inline void SymmetricEigen2(const Eigen::Matrix2d& A, Eigen::Vector2d* ev, Eigen
   }
 }
 
+// NtScalingT for 2x2 blocks (the QUARCH LMIs; one per block and iteration)
+// in scalar closed form: the same factors and the same formulas (Cholesky
+// factors, P = Lz' Ls, the Jacobi rotation of P'P (SymmetricEigen2), lam,
+// r~ = Ls V L^-1/2, Q~ = L^-1/2 U' Lz', U = P V L^-1), written out on the
+// entries instead of Eigen's 2x2 products and vectors (which cost ~1.4x the
+// time of this in a microbenchmark: ~95 against ~70 ns per call). Returns 1
+// on success, 0 if S or Z is not positive definite, -1 when P'P is too
+// ill-conditioned for its eigenvectors (lam_min / lam_max < 1e-3: the caller
+// then takes the Jacobi SVD of P, as NtScalingT does).
+template <typename BMat, typename BVec>
+int NtScaling2(double s00, double s01, double s11, double z00, double z01, double z11, BMat* rt,
+               BMat* Qt, BVec* lam) {
+  if (!(s00 > 0) || !(z00 > 0)) return 0;
+  const double a0 = std::sqrt(s00), b0 = std::sqrt(z00);
+  const double a1 = s01 / a0, b1 = z01 / b0;
+  const double da = s11 - a1 * a1, db = z11 - b1 * b1;
+  if (!(da > 0) || !(db > 0)) return 0;
+  const double a2 = std::sqrt(da), b2 = std::sqrt(db);  // Ls = [a0 0; a1 a2], Lz likewise
+  const double P00 = b0 * a0 + b1 * a1, P01 = b1 * a2, P10 = b2 * a1, P11 = b2 * a2;
+  const double q00 = P00 * P00 + P10 * P10, q01 = P00 * P01 + P10 * P11,
+               q11 = P01 * P01 + P11 * P11;  // P'P
+  // SymmetricEigen2 of P'P, written out.
+  double cs = 1.0, sn = 0.0, l0 = q00, l1 = q11;
+  if (q01 != 0.0) {
+    const double tau = (q11 - q00) / (2.0 * q01);
+    const double at = std::abs(tau);
+    const double t = (tau >= 0 ? 1.0 : -1.0) / (at + (at < 1e150 ? std::sqrt(1.0 + at * at) : at));
+    cs = 1.0 / std::sqrt(1.0 + t * t);
+    sn = t * cs;
+    l0 = q00 - t * q01;
+    l1 = q11 + t * q01;
+  }
+  double V00, V01, V10, V11, e0, e1;  // ascending eigenvalues, V's columns
+  if (l0 <= l1) {
+    e0 = l0, e1 = l1, V00 = cs, V10 = -sn, V01 = sn, V11 = cs;
+  } else {
+    e0 = l1, e1 = l0, V00 = sn, V10 = cs, V01 = cs, V11 = -sn;
+  }
+  if (!(e0 > 1e-6 * e1) || !std::isfinite(e1)) return -1;
+  const double L0 = std::sqrt(e0), L1 = std::sqrt(e1);
+  const double i0 = 1.0 / std::sqrt(L0), i1 = 1.0 / std::sqrt(L1);  // L^-1/2
+  const double il0 = i0 * i0, il1 = i1 * i1;
+  const double U00 = (P00 * V00 + P01 * V10) * il0, U01 = (P00 * V01 + P01 * V11) * il1;
+  const double U10 = (P10 * V00 + P11 * V10) * il0, U11 = (P10 * V01 + P11 * V11) * il1;
+  lam->resize(2);
+  rt->resize(2, 2);
+  Qt->resize(2, 2);
+  (*lam)(0) = L0;
+  (*lam)(1) = L1;
+  (*rt)(0, 0) = a0 * V00 * i0;
+  (*rt)(1, 0) = (a1 * V00 + a2 * V10) * i0;
+  (*rt)(0, 1) = a0 * V01 * i1;
+  (*rt)(1, 1) = (a1 * V01 + a2 * V11) * i1;
+  (*Qt)(0, 0) = i0 * U00 * b0;
+  (*Qt)(0, 1) = i0 * (U00 * b1 + U10 * b2);
+  (*Qt)(1, 0) = i1 * U01 * b0;
+  (*Qt)(1, 1) = i1 * (U01 * b1 + U11 * b2);
+  return 1;
+}
+
 template <typename Mat, typename BMat, typename BVec>
 bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
+  if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
+    const int r = NtScaling2(S(0, 0), 0.5 * (S(0, 1) + S(1, 0)), S(1, 1), Z(0, 0),
+                             0.5 * (Z(0, 1) + Z(1, 0)), Z(1, 1), rt, Qt, lam);
+    if (r >= 0) return r == 1;
+  }
   Mat Ls, Lz;
   if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
     // The Cholesky factors in closed form (the same factors as Eigen's LLT,
@@ -344,6 +409,18 @@ void Congruence(const BMat& Q, const BMat& A, BMat* out) {
 // MaxStep of a 2x2 block, D = [d00 d01; d01 d11] (closed form).
 inline double MaxStep2(double l0, double l1, double d00, double d01, double d11, double bound) {
   const double emin = SmallestEigenvalue2(d00 / l0, d01 / std::sqrt(l0 * l1), d11 / l1);
+  return emin < 0 ? std::min(bound, -1.0 / emin) : bound;
+}
+// The same for a block of the 2x2 batch, from the svec (D0, D1, D2) of D and
+// the precomputed reciprocals inv = (1 / l0, 1 / l1, ., 1 / sqrt(2 l0 l1))
+// (PairBatch::inv), with the screening of MaxStep in closed form: a block
+// with I + bound E > 0 (positive diagonal and determinant; no square root,
+// no division) does not limit the step below the (finite) bound.
+inline double MaxStep2Batch(const Eigen::Vector4d& inv, const double* D, double bound) {
+  const double e00 = D[0] * inv(0), e01 = D[1] * inv(3), e11 = D[2] * inv(1);
+  const double a = 1.0 + bound * e00, c = 1.0 + bound * e11, b = bound * e01;
+  if (a > 0 && c > 0 && a * c > b * b) return bound;
+  const double emin = SmallestEigenvalue2(e00, e01, e11);
   return emin < 0 ? std::min(bound, -1.0 / emin) : bound;
 }
 
@@ -516,6 +593,15 @@ struct PairBatch {
   VectorXd s, z, rz, rzt, ht, ds, dz, dsa, dza, dcomp, u, z1, z2;
   std::vector<Eigen::Matrix2d> r, Q, r_new, Q_new;
   std::vector<Eigen::Vector2d> lam, lam_new;
+  // Per block, from lam (SetReciprocals): 1 / lam0, 1 / lam1, 2 / (lam0 +
+  // lam1) (the Jordan division) and 1 / sqrt(2 lam0 lam1) (the step length's
+  // scaled svec off-diagonal): computed once per iteration instead of in each
+  // of the two Jordan divisions and four step-length scans.
+  std::vector<Eigen::Vector4d> inv;
+  void SetReciprocals(int p) {
+    const double l0 = lam[p](0), l1 = lam[p](1);
+    inv[p] << 1.0 / l0, 1.0 / l1, 2.0 / (l0 + l1), 1.0 / std::sqrt(2.0 * l0 * l1);
+  }
 };
 
 template <typename BMat, typename BVec>
@@ -571,8 +657,8 @@ class Ipm {
   MatrixXd R_;    // R'R = M = A~'A~ (+ tiny regularisation)
   VectorXd Rinv_diag_;  // 1 / diag(R_) (SolveSchur multiplies: 6 solves per iteration)
   MatrixXd M_;    // M (lower triangle, unregularised)
-  bool use_qr_ = false;  // R_ from the QR of S_ (M ill conditioned)
   Eigen::LLT<MatrixXd> llt_;
+  bool use_qr_ = false;  // R_ from the QR of S_ (M ill conditioned)
   VectorXd x2_;
   double t2_ = 0.0;  // c'x2 + h~'z2
   std::vector<BMat> z2_;
@@ -798,12 +884,12 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   }
   for (int p = 0; p < W_.k; ++p) {
     // u = lam \ dcomp (JordanDivide for 2x2, svec).
-    const Eigen::Vector2d& l = W_.lam[p];
+    const Eigen::Vector4d& inv = W_.inv[p];
     const double* d = W_.dcomp.data() + 3 * p;
     double* u = W_.u.data() + 3 * p;
-    u[0] = d[0] / l(0);
-    u[1] = 2.0 * d[1] / (l(0) + l(1));
-    u[2] = d[2] / l(1);
+    u[0] = d[0] * inv(0);
+    u[1] = d[1] * inv(2);
+    u[2] = d[2] * inv(1);
   }
   if (W_.k > 0) {
     W_.z1 = W_.u + eta * W_.rzt;
@@ -870,11 +956,18 @@ double Ipm<BMat, BVec>::StepLength(double bound) const {
   }
   if (dtau_ < 0) a = std::min(a, -tau_ / dtau_);
   if (dkappa_ < 0) a = std::min(a, -kappa_ / dkappa_);
-  for (int p = 0; p < W_.k; ++p) {
-    const Eigen::Vector2d& l = W_.lam[p];
-    for (const VectorXd* dv : {&W_.ds, &W_.dz}) {
-      const double* D = dv->data() + 3 * p;  // svec
-      a = MaxStep2(l(0), l(1), D[0], D[1] / kSqrt2, D[2], a);
+  if (std::isfinite(a)) {
+    for (int p = 0; p < W_.k; ++p) {
+      a = MaxStep2Batch(W_.inv[p], W_.ds.data() + 3 * p, a);
+      a = MaxStep2Batch(W_.inv[p], W_.dz.data() + 3 * p, a);
+    }
+  } else {
+    for (int p = 0; p < W_.k; ++p) {
+      const Eigen::Vector2d& l = W_.lam[p];
+      for (const VectorXd* dv : {&W_.ds, &W_.dz}) {
+        const double* D = dv->data() + 3 * p;  // svec
+        a = MaxStep2(l(0), l(1), D[0], D[1] / kSqrt2, D[2], a);
+      }
     }
   }
   for (const BlockState& st : B_) {
@@ -930,6 +1023,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     W_.Q = W_.r_new = W_.Q_new = W_.r;
     W_.lam.assign(W_.k, Eigen::Vector2d::Ones());
     W_.lam_new = W_.lam;
+    W_.inv.resize(W_.k);
+    for (int p = 0; p < W_.k; ++p) W_.SetReciprocals(p);
     for (int p = 0; p < W_.k; ++p) {
       const int k = W_.index[p];
       const ConeBlock& b = P_.blocks[k];
@@ -1253,6 +1348,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     }
     for (int p = 0; p < W_.k; ++p) {
       W_.lam[p] = W_.lam_new[p];
+      W_.SetReciprocals(p);
       W_.r[p] = W_.r[p] * W_.r_new[p];
       W_.Q[p] = W_.Q_new[p] * W_.Q[p];
       SvecRLRt(W_.r[p], W_.lam[p], W_.s.data() + 3 * p);
