@@ -228,23 +228,12 @@ int NtScaling2(double s00, double s01, double s11, double z00, double z01, doubl
   const double P00 = b0 * a0 + b1 * a1, P01 = b1 * a2, P10 = b2 * a1, P11 = b2 * a2;
   const double q00 = P00 * P00 + P10 * P10, q01 = P00 * P01 + P10 * P11,
                q11 = P01 * P01 + P11 * P11;  // P'P
-  // SymmetricEigen2 of P'P, written out.
-  double cs = 1.0, sn = 0.0, l0 = q00, l1 = q11;
-  if (q01 != 0.0) {
-    const double tau = (q11 - q00) / (2.0 * q01);
-    const double at = std::abs(tau);
-    const double t = (tau >= 0 ? 1.0 : -1.0) / (at + (at < 1e150 ? std::sqrt(1.0 + at * at) : at));
-    cs = 1.0 / std::sqrt(1.0 + t * t);
-    sn = t * cs;
-    l0 = q00 - t * q01;
-    l1 = q11 + t * q01;
-  }
-  double V00, V01, V10, V11, e0, e1;  // ascending eigenvalues, V's columns
-  if (l0 <= l1) {
-    e0 = l0, e1 = l1, V00 = cs, V10 = -sn, V01 = sn, V11 = cs;
-  } else {
-    e0 = l1, e1 = l0, V00 = sn, V10 = cs, V01 = cs, V11 = -sn;
-  }
+  Eigen::Matrix2d PtP, V;
+  PtP << q00, q01, q01, q11;
+  Eigen::Vector2d ev;  // ascending
+  SymmetricEigen2(PtP, &ev, &V);
+  const double e0 = ev(0), e1 = ev(1);
+  const double V00 = V(0, 0), V01 = V(0, 1), V10 = V(1, 0), V11 = V(1, 1);
   if (!(e0 > 1e-6 * e1) || !std::isfinite(e1)) return -1;
   const double L0 = std::sqrt(e0), L1 = std::sqrt(e1);
   const double i0 = 1.0 / std::sqrt(L0), i1 = 1.0 / std::sqrt(L1);  // L^-1/2
@@ -415,7 +404,8 @@ inline double MaxStep2(double l0, double l1, double d00, double d01, double d11,
 // the precomputed reciprocals inv = (1 / l0, 1 / l1, ., 1 / sqrt(2 l0 l1))
 // (PairBatch::inv), with the screening of MaxStep in closed form: a block
 // with I + bound E > 0 (positive diagonal and determinant; no square root,
-// no division) does not limit the step below the (finite) bound.
+// no division) does not limit the step below the bound. (An infinite bound
+// is never screened: a, b or c is then infinite or NaN and the test fails.)
 inline double MaxStep2Batch(const Eigen::Vector4d& inv, const double* D, double bound) {
   const double e00 = D[0] * inv(0), e01 = D[1] * inv(3), e11 = D[2] * inv(1);
   const double a = 1.0 + bound * e00, c = 1.0 + bound * e11, b = bound * e01;
@@ -956,19 +946,9 @@ double Ipm<BMat, BVec>::StepLength(double bound) const {
   }
   if (dtau_ < 0) a = std::min(a, -tau_ / dtau_);
   if (dkappa_ < 0) a = std::min(a, -kappa_ / dkappa_);
-  if (std::isfinite(a)) {
-    for (int p = 0; p < W_.k; ++p) {
-      a = MaxStep2Batch(W_.inv[p], W_.ds.data() + 3 * p, a);
-      a = MaxStep2Batch(W_.inv[p], W_.dz.data() + 3 * p, a);
-    }
-  } else {
-    for (int p = 0; p < W_.k; ++p) {
-      const Eigen::Vector2d& l = W_.lam[p];
-      for (const VectorXd* dv : {&W_.ds, &W_.dz}) {
-        const double* D = dv->data() + 3 * p;  // svec
-        a = MaxStep2(l(0), l(1), D[0], D[1] / kSqrt2, D[2], a);
-      }
-    }
+  for (int p = 0; p < W_.k; ++p) {
+    a = MaxStep2Batch(W_.inv[p], W_.ds.data() + 3 * p, a);
+    a = MaxStep2Batch(W_.inv[p], W_.dz.data() + 3 * p, a);
   }
   for (const BlockState& st : B_) {
     a = MaxStep(st.lam, st.ds, a);
