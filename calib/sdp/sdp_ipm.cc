@@ -208,23 +208,18 @@ inline void SymmetricEigen2(const Eigen::Matrix2d& A, Eigen::Vector2d* ev, Eigen
 }
 
 // NtScalingT for 2x2 blocks (the QUARCH LMIs; one per block and iteration)
-// in scalar closed form: the same factors and the same formulas (Cholesky
-// factors, P = Lz' Ls, the Jacobi rotation of P'P (SymmetricEigen2), lam,
+// in scalar closed form, from the Cholesky factors Ls, Lz of S~, Z~: the same
+// formulas (P = Lz' Ls, the Jacobi rotation of P'P (SymmetricEigen2), lam,
 // r~ = Ls V L^-1/2, Q~ = L^-1/2 U' Lz', U = P V L^-1), written out on the
-// entries instead of Eigen's 2x2 products and vectors (which cost ~1.4x the
-// time of this in a microbenchmark: ~95 against ~70 ns per call). Returns 1
-// on success, 0 if S or Z is not positive definite, -1 when P'P is too
-// ill-conditioned for its eigenvectors (lam_min / lam_max < 1e-3: the caller
-// then takes the Jacobi SVD of P, as NtScalingT does).
+// entries instead of Eigen's 2x2 products and vectors (which cost ~1.3x the
+// time of this in a microbenchmark). Returns false when P'P is too
+// ill-conditioned for its eigenvectors (lam_min / lam_max < 1e-3: NtScalingT
+// then takes the Jacobi SVD of P).
 template <typename BMat, typename BVec>
-int NtScaling2(double s00, double s01, double s11, double z00, double z01, double z11, BMat* rt,
-               BMat* Qt, BVec* lam) {
-  if (!(s00 > 0) || !(z00 > 0)) return 0;
-  const double a0 = std::sqrt(s00), b0 = std::sqrt(z00);
-  const double a1 = s01 / a0, b1 = z01 / b0;
-  const double da = s11 - a1 * a1, db = z11 - b1 * b1;
-  if (!(da > 0) || !(db > 0)) return 0;
-  const double a2 = std::sqrt(da), b2 = std::sqrt(db);  // Ls = [a0 0; a1 a2], Lz likewise
+bool NtScaling2(const Eigen::Matrix2d& Ls, const Eigen::Matrix2d& Lz, BMat* rt, BMat* Qt,
+                BVec* lam) {
+  const double a0 = Ls(0, 0), a1 = Ls(1, 0), a2 = Ls(1, 1);
+  const double b0 = Lz(0, 0), b1 = Lz(1, 0), b2 = Lz(1, 1);
   const double P00 = b0 * a0 + b1 * a1, P01 = b1 * a2, P10 = b2 * a1, P11 = b2 * a2;
   const double q00 = P00 * P00 + P10 * P10, q01 = P00 * P01 + P10 * P11,
                q11 = P01 * P01 + P11 * P11;  // P'P
@@ -234,7 +229,7 @@ int NtScaling2(double s00, double s01, double s11, double z00, double z01, doubl
   SymmetricEigen2(PtP, &ev, &V);
   const double e0 = ev(0), e1 = ev(1);
   const double V00 = V(0, 0), V01 = V(0, 1), V10 = V(1, 0), V11 = V(1, 1);
-  if (!(e0 > 1e-6 * e1) || !std::isfinite(e1)) return -1;
+  if (!(e0 > 1e-6 * e1) || !std::isfinite(e1)) return false;
   const double L0 = std::sqrt(e0), L1 = std::sqrt(e1);
   const double i0 = 1.0 / std::sqrt(L0), i1 = 1.0 / std::sqrt(L1);  // L^-1/2
   const double il0 = i0 * i0, il1 = i1 * i1;
@@ -253,20 +248,17 @@ int NtScaling2(double s00, double s01, double s11, double z00, double z01, doubl
   (*Qt)(0, 1) = i0 * (U00 * b1 + U10 * b2);
   (*Qt)(1, 0) = i1 * U01 * b0;
   (*Qt)(1, 1) = i1 * (U01 * b1 + U11 * b2);
-  return 1;
+  return true;
 }
 
 template <typename Mat, typename BMat, typename BVec>
 bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
-  if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
-    const int r = NtScaling2(S(0, 0), 0.5 * (S(0, 1) + S(1, 0)), S(1, 1), Z(0, 0),
-                             0.5 * (Z(0, 1) + Z(1, 0)), Z(1, 1), rt, Qt, lam);
-    if (r >= 0) return r == 1;
-  }
+  constexpr bool k2x2 = Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2;
   Mat Ls, Lz;
-  if constexpr (Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2) {
+  if constexpr (k2x2) {
     // The Cholesky factors in closed form (the same factors as Eigen's LLT,
-    // whose out-of-line call dominated the 2x2 blocks' scaling update).
+    // whose out-of-line call dominated the 2x2 blocks' scaling update), then
+    // NtScaling2, or the Jacobi SVD below when P'P is ill-conditioned.
     auto chol = [](const Mat& A, Mat* L) {
       if (!(A(0, 0) > 0)) return false;
       const double l00 = std::sqrt(A(0, 0)), l10 = A(1, 0) / l00;
@@ -276,6 +268,7 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
       return true;
     };
     if (!chol(S, &Ls) || !chol(Z, &Lz)) return false;
+    if (NtScaling2(Ls, Lz, rt, Qt, lam)) return true;
   } else {
     Eigen::LLT<Mat> ls(S), lz(Z);
     if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
@@ -283,31 +276,22 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
     Lz = lz.matrixL();
   }
   const Mat P = Lz.transpose() * Ls;
-  {
-    // P'P = V diag(ev) V', ev ascending: closed form for 2x2 blocks (the
-    // QUARCH LMIs), SymmetricEigenFixed for 3x3 .. 8x8 (small_eigen.h),
-    // Eigen's symmetric eigensolver otherwise.
+  if constexpr (!k2x2) {
+    // P'P = V diag(ev) V', ev ascending: SymmetricEigenFixed for 3x3 .. 8x8
+    // (small_eigen.h), Eigen's symmetric eigensolver otherwise.
     constexpr int N = Mat::RowsAtCompileTime;
     const Mat PtP = P.transpose() * P;
     Mat V;
     Eigen::Matrix<double, N, 1> ev;
     bool ok = true;
-    if constexpr (N == 2 && Mat::ColsAtCompileTime == 2) {
-      Eigen::Vector2d ev2;
-      Eigen::Matrix2d V2;
-      SymmetricEigen2(PtP, &ev2, &V2);
-      ev = ev2;
-      V = V2;
-    } else {
-      bool done = false;
-      if constexpr (N >= 3 && N <= 8) done = SymmetricEigenFixed<N>(PtP, &ev, &V);
-      if (!done) {
-        Eigen::SelfAdjointEigenSolver<Mat> es(PtP);
-        ok = es.info() == Eigen::Success;
-        if (ok) {
-          ev = es.eigenvalues();
-          V = es.eigenvectors();
-        }
+    bool done = false;
+    if constexpr (N >= 3 && N <= 8) done = SymmetricEigenFixed<N>(PtP, &ev, &V);
+    if (!done) {
+      Eigen::SelfAdjointEigenSolver<Mat> es(PtP);
+      ok = es.info() == Eigen::Success;
+      if (ok) {
+        ev = es.eigenvalues();
+        V = es.eigenvectors();
       }
     }
     if (ok) {
