@@ -1045,6 +1045,18 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     double pcost = 0, dcost = 0, pres = 0, dres = 0, gap = 0;
   } best;
   int stall = 0;
+  // The best infeasibility (unboundedness) certificate so far, by its
+  // normalised residual, kept while the embedding points to infeasibility
+  // (kappa > tau) and the residual is within reduced_tolerance: on some
+  // nearly singular problems the iterates stop improving the certificate
+  // just above infeasibility_tolerance (the Newton directions' accuracy
+  // limit), and the method would otherwise run on to the iteration limit.
+  struct Certificate {
+    double residual = std::numeric_limits<double>::infinity();
+    std::vector<MatrixXd> z;  // primal infeasibility: Z_k / -h'z
+    VectorXd zl, x;           // z_lp / -h'z; dual infeasibility: x / -c'x
+  } pcert, dcert;
+  int cert_stall = 0;  // iterations without a 10 % better certificate
   auto finish = [&](SdpStatus status, const std::string& msg, int it) {
     sol.status = status;
     sol.message = msg;
@@ -1055,6 +1067,13 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     const double cur_merit = std::max({sol.primal_residual, sol.dual_residual,
                                        rel(sol.gap, sol.primal_objective, sol.dual_objective)});
     const bool use_best = stalled && best.merit < cur_merit && best.x.size() == m_;
+    // Stalled with a certificate within reduced_tolerance (and no solution
+    // within it, checked below): the certificate, to reduced accuracy.
+    const Certificate* cert = nullptr;
+    if (stalled) {
+      cert = pcert.residual <= dcert.residual ? &pcert : &dcert;
+      if (!(cert->residual <= o_.reduced_tolerance)) cert = nullptr;
+    }
     if (use_best) {
       sol.primal_objective = best.pcost;
       sol.dual_objective = best.dcost;
@@ -1070,6 +1089,26 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       sol.status = SdpStatus::kSolvedInaccurate;
       sol.message = StrCat("solved to reduced accuracy (stopped: ", msg, "; relative primal ",
                            sol.primal_residual, ", dual ", sol.dual_residual, ", gap ", sol.gap, ")");
+    } else if (cert != nullptr) {
+      const bool primal = cert == &pcert;
+      sol.status = primal ? SdpStatus::kPrimalInfeasible : SdpStatus::kDualInfeasible;
+      sol.message = StrCat(primal ? "primal infeasible" : "dual infeasible: unbounded",
+                           " (certificate to reduced accuracy, normalised residual ",
+                           cert->residual, "; stopped: ", msg, ")");
+      sol.iterations = it;
+      sol.z.resize(P_.blocks.size());
+      if (primal) {
+        sol.z = cert->z;
+        sol.z_lp = cert->zl;
+        sol.x = VectorXd::Zero(m_);
+      } else {
+        sol.x = cert->x;
+        for (size_t k = 0; k < P_.blocks.size(); ++k) {
+          sol.z[k] = MatrixXd::Zero(P_.blocks[k].n, P_.blocks[k].n);
+        }
+        sol.z_lp = VectorXd::Zero(nl);
+      }
+      return sol;
     }
     sol.iterations = it;
     sol.z.resize(P_.blocks.size());
@@ -1152,10 +1191,16 @@ ConeSolution Ipm<BMat, BVec>::Run() {
         (gap <= o_.absolute_gap_tolerance || relgap <= o_.relative_gap_tolerance)) {
       return finish(SdpStatus::kSolved, "optimal", it);
     }
+    const double cert_before = std::min(pcert.residual, dcert.residual);
     if (hz < 0) {
       const double pinf = (rx_ + tau_ * c_).norm() / (-hz) / cnorm;
       if (pinf <= o_.infeasibility_tolerance) {
         return finish(SdpStatus::kPrimalInfeasible, "primal infeasible (certificate found)", it);
+      }
+      if (kappa_ > tau_ && pinf <= o_.reduced_tolerance && pinf < pcert.residual) {
+        pcert.residual = pinf;
+        StoreDuals(-hz, &pcert.z);
+        pcert.zl = zl_ / (-hz);
       }
     }
     if (cx < 0) {
@@ -1169,6 +1214,22 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       const double dinf = std::sqrt(r2) / (-cx) / hnorm;
       if (dinf <= o_.infeasibility_tolerance) {
         return finish(SdpStatus::kDualInfeasible, "dual infeasible: unbounded (ray found)", it);
+      }
+      if (kappa_ > tau_ && dinf <= o_.reduced_tolerance && dinf < dcert.residual) {
+        dcert.residual = dinf;
+        dcert.x = x_ / (-cx);
+      }
+    }
+    {
+      // A certificate within reduced_tolerance that five iterations in a row
+      // have not improved by 10 %: stop (finish reports it).
+      const double cert_now = std::min(pcert.residual, dcert.residual);
+      if (cert_now <= o_.reduced_tolerance && kappa_ > tau_ && !(cert_now < 0.9 * cert_before)) {
+        if (++cert_stall >= 5) {
+          return finish(SdpStatus::kNumericalError, "no further progress towards a certificate", it);
+        }
+      } else {
+        cert_stall = 0;
       }
     }
     if (it >= o_.max_iterations) {

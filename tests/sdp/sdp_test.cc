@@ -9,6 +9,7 @@
 
 #include "calib/sdp/sdp.h"
 #include "tests/sdp/sdp_check.h"
+#include "tests/sdp/sdp_instances.h"
 
 namespace quarch {
 namespace {
@@ -187,6 +188,53 @@ TEST(SolveSdp, UnboundedWithRay) {
   const Check c = Recompute(m, r);
   EXPECT_LE(c.ray_violation, 1e-7);
   EXPECT_NEAR(c.ray_cost, -1.0, 1e-9);
+}
+
+// Random infeasible problems of 2x2 blocks, some nearly singular: on 7 of
+// these 2000 solves (1000 problems, batched and generic) the iterates used
+// to stop improving the certificate just above infeasibility_tolerance and
+// run on to the iteration limit (or stall), where DSDP reports them
+// infeasible; now every solve ends with a valid certificate, the solver's
+// own (to reduced accuracy when the iterates stall, see SdpOptions), checked
+// here from the model.
+TEST(SolveSdp, NearlySingularInfeasibleProblemsAreCertified) {
+  int reduced = 0, solves = 0;
+  for (int seed = 100; seed < 125; ++seed) {
+    sdp_test::Rng rng(seed);
+    for (auto kind : {sdp_test::RandomKind::kFeasible, sdp_test::RandomKind::kInfeasible}) {
+      for (int t = 0; t < 40; ++t) {
+        const int m = 2 + static_cast<int>(rng() % 6);
+        const SdpModel model =
+            sdp_test::RandomLmiProblem(rng, kind, m, 4 + static_cast<int>(rng() % 12), 2 + t % 2);
+        // The feasible problems are drawn (the infeasible ones follow them in
+        // the random stream) but not solved here.
+        if (kind == sdp_test::RandomKind::kFeasible) continue;
+        for (bool batch : {true, false}) {
+          SdpOptions o;
+          o.batch_2x2_blocks = batch;
+          const SdpResult r = SolveSdp(model, o);
+          ++solves;
+          const Check c = Recompute(model, r);
+          if (r.status == SdpStatus::kPrimalInfeasible) {
+            EXPECT_LE(c.dual_psd_violation, 1e-7) << seed << " " << t;
+            EXPECT_LE(c.farkas_residual, 1e-6) << seed << " " << t;
+            EXPECT_LT(c.farkas_value, -0.5) << seed << " " << t;
+          } else if (r.status == SdpStatus::kDualInfeasible) {
+            // Both primal and dual infeasible (the generator's infeasible
+            // problems can be): the ray is a certificate too.
+            EXPECT_LE(c.ray_violation, 1e-6) << seed << " " << t;
+            EXPECT_LT(c.ray_cost, -0.5) << seed << " " << t;
+          } else {
+            ADD_FAILURE() << "seed " << seed << " t " << t << " batch " << batch << ": "
+                          << SdpStatusToString(r.status) << " (" << r.message << ")";
+          }
+          if (r.message.find("reduced accuracy") != std::string::npos) ++reduced;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(solves, 2000);
+  EXPECT_GT(reduced, 0);  // the instances this test is for are still among them
 }
 
 TEST(SolveSdp, BadlyScaled) {
