@@ -207,8 +207,8 @@ struct SdpOptions {
   // while the embedding pointed to infeasibility (kappa > tau) has a
   // normalised residual below this, the status is kPrimalInfeasible
   // (kDualInfeasible) with that certificate and a message saying "to reduced
-  // accuracy"; five iterations in a row that do not improve such a
-  // certificate by 10 % count as a stall.
+  // accuracy"; five iterations in a row that improve neither such a
+  // certificate nor the best optimality measure by 10 % count as a stall.
   double reduced_tolerance = 1e-6;
   // Fraction of the step to the boundary of the cone taken when the step is
   // not blocked (max step >= 1); a blocked step goes down to 0.9 of the way

@@ -1167,8 +1167,10 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     if (!std::isfinite(pcost) || !std::isfinite(dcost) || !std::isfinite(gap)) {
       return finish(SdpStatus::kNumericalError, "non-finite iterate", it);
     }
+    bool merit_improved = false;  // by 10 % towards an optimum, this iteration
     {
       const double merit = std::max({pres, dres, relgap});
+      merit_improved = merit < 0.9 * best.merit;
       if (merit < best.merit) {
         best.merit = merit;
         best.x = x_ / tau_;
@@ -1222,9 +1224,11 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     }
     {
       // A certificate within reduced_tolerance that five iterations in a row
-      // have not improved by 10 %: stop (finish reports it).
+      // have not improved by 10 %, nor the best optimality measure (merit):
+      // stop (finish reports the certificate).
       const double cert_now = std::min(pcert.residual, dcert.residual);
-      if (cert_now <= o_.reduced_tolerance && kappa_ > tau_ && !(cert_now < 0.9 * cert_before)) {
+      if (cert_now <= o_.reduced_tolerance && kappa_ > tau_ && !merit_improved &&
+          !(cert_now < 0.9 * cert_before)) {
         if (++cert_stall >= 5) {
           return finish(SdpStatus::kNumericalError, "no further progress towards a certificate", it);
         }
