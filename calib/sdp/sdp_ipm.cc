@@ -1081,8 +1081,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       sol.dual_residual = best.dres;
       sol.gap = best.gap;
     }
-    if ((status == SdpStatus::kNumericalError || status == SdpStatus::kIterationLimit) &&
-        tau_ > 0 && sol.primal_residual <= o_.reduced_tolerance &&
+    if (stalled && tau_ > 0 && sol.primal_residual <= o_.reduced_tolerance &&
         sol.dual_residual <= o_.reduced_tolerance &&
         (sol.gap <= o_.absolute_gap_tolerance ||
          rel(sol.gap, sol.primal_objective, sol.dual_objective) <= o_.reduced_tolerance)) {
@@ -1095,33 +1094,23 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       sol.message = StrCat(primal ? "primal infeasible" : "dual infeasible: unbounded",
                            " (certificate to reduced accuracy, normalised residual ",
                            cert->residual, "; stopped: ", msg, ")");
-      sol.iterations = it;
-      sol.z.resize(P_.blocks.size());
-      if (primal) {
-        sol.z = cert->z;
-        sol.z_lp = cert->zl;
-        sol.x = VectorXd::Zero(m_);
-      } else {
-        sol.x = cert->x;
-        for (size_t k = 0; k < P_.blocks.size(); ++k) {
-          sol.z[k] = MatrixXd::Zero(P_.blocks[k].n, P_.blocks[k].n);
-        }
-        sol.z_lp = VectorXd::Zero(nl);
-      }
-      return sol;
     }
     sol.iterations = it;
     sol.z.resize(P_.blocks.size());
-    if (status == SdpStatus::kPrimalInfeasible) {
-      double hz = W_.k > 0 ? W_.h.dot(W_.z) : 0.0;
-      for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
-      if (nl > 0) hz += hlp_.dot(zl_);
-      StoreDuals(-hz, &sol.z);
-      sol.z_lp = zl_ / (-hz);
+    if (sol.status == SdpStatus::kPrimalInfeasible) {
+      if (cert != nullptr) {
+        sol.z = cert->z;
+        sol.z_lp = cert->zl;
+      } else {
+        double hz = W_.k > 0 ? W_.h.dot(W_.z) : 0.0;
+        for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
+        if (nl > 0) hz += hlp_.dot(zl_);
+        StoreDuals(-hz, &sol.z);
+        sol.z_lp = zl_ / (-hz);
+      }
       sol.x = VectorXd::Zero(m_);
-    } else if (status == SdpStatus::kDualInfeasible) {
-      const double cx = c_.dot(x_);
-      sol.x = x_ / (-cx);
+    } else if (sol.status == SdpStatus::kDualInfeasible) {
+      sol.x = cert != nullptr ? cert->x : VectorXd(x_ / (-c_.dot(x_)));
       for (size_t k = 0; k < P_.blocks.size(); ++k) {
         sol.z[k] = MatrixXd::Zero(P_.blocks[k].n, P_.blocks[k].n);
       }
