@@ -33,35 +33,40 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
   }
 
   // Depth signs sgn(w) of every observation, grouped by point (one flat
-  // array, point p's (view, sgn w) in [start[p], start[p + 1]), each point's
-  // views in increasing order): w = (P X)_3 needs only the third row.
+  // array, point p's (view, sgn w) in [start[p], start[p + 1]), in the order of
+  // the observations): w = (P X)_3 needs only the third row. Two passes over
+  // the observations (count, then fill) with the signs kept in between.
+  std::vector<Eigen::Vector4d> third_rows(n);
+  for (int i = 0; i < n; ++i) third_rows[i] = P[i].row(2).transpose();
   std::vector<int> start(m + 1, 0);
   std::vector<std::pair<int, int>> flat;
   {
-    struct DepthSign {
-      int point, view, sign;  // sign nonzero
-    };
-    std::vector<DepthSign> signs;
-    signs.reserve(observations.size());
-    for (const auto& obs : observations) {
+    std::vector<signed char> obs_sign(observations.size());
+    size_t num_signed = 0;
+    for (size_t o = 0; o < observations.size(); ++o) {
+      const ProjectiveObservation& obs = observations[o];
       THROW_CHECK(obs.view >= 0 && obs.view < n && obs.point >= 0 && obs.point < m)
           << "observation out of range: view " << obs.view << ", point " << obs.point;
-      const int sg = Sign(P[obs.view].row(2).dot(points[obs.point]));
+      const int sg = Sign(third_rows[obs.view].dot(points[obs.point]));
+      obs_sign[o] = static_cast<signed char>(sg);
       if (sg == 0) continue;
       ++start[obs.point + 1];
-      signs.push_back({obs.point, obs.view, sg});
+      ++num_signed;
     }
     for (int p = 0; p < m; ++p) start[p + 1] += start[p];
-    flat.resize(signs.size());
+    flat.resize(num_signed);
     std::vector<int> next(start.begin(), start.end() - 1);
-    for (const DepthSign& d : signs) flat[next[d.point]++] = {d.view, d.sign};
-    for (int p = 0; p < m; ++p) std::sort(flat.begin() + start[p], flat.begin() + start[p + 1]);
+    for (size_t o = 0; o < observations.size(); ++o) {
+      if (obs_sign[o] == 0) continue;
+      flat[next[observations[o].point]++] = {observations[o].view, obs_sign[o]};
+    }
   }
 
   // Votes per pair (i < j): agree - disagree, and the number of points. A
-  // track of k views casts k (k - 1) / 2 votes; they are summed in a dense
-  // n x n table (row pointers, views sorted: i < j) up to kMaxDenseViews
-  // views, in a map beyond.
+  // track of k views casts k (k - 1) / 2 votes (the product of the two depth
+  // signs: symmetric in the pair, so each is added at (min, max) of its views,
+  // whatever their order in the track); they are summed in a dense n x n table
+  // up to kMaxDenseViews views, in a map beyond.
   constexpr int kMaxDenseViews = 1024;
   const bool dense = n <= kMaxDenseViews;
   struct Votes {
@@ -74,12 +79,12 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
     const std::pair<int, int>* views = flat.data() + start[p];
     const int k = start[p + 1] - start[p];
     for (int a = 0; a < k; ++a) {
-      const int i = views[a].first, sa = views[a].second;
-      Votes* row = dense ? table.data() + static_cast<size_t>(i) * n : nullptr;
+      const int va = views[a].first, sa = views[a].second;
       for (int b = a + 1; b < k; ++b) {
-        const int j = views[b].first;
-        if (j == i) continue;  // the same view twice
-        Votes& v = dense ? row[j] : votes[{i, j}];
+        const int vb = views[b].first;
+        if (vb == va) continue;  // the same view twice
+        const int i = std::min(va, vb), j = std::max(va, vb);
+        Votes& v = dense ? table[static_cast<size_t>(i) * n + j] : votes[{i, j}];
         v.balance += sa * views[b].second;
         v.count += 1;
       }
@@ -132,18 +137,16 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
 
   // Point signs by majority, and the votes the final signs contradict.
   for (int p = 0; p < m; ++p) {
-    int balance = 0;
-    for (int k = start[p]; k < start[p + 1]; ++k) balance += result.camera_signs[flat[k].first] * flat[k].second;
-    result.point_signs[p] = balance >= 0 ? (start[p] == start[p + 1] ? 0 : 1) : -1;
-    // A pair's vote s_a s_b contradicts the signs iff the corrected depth
-    // signs zeta_a s_a and zeta_b s_b differ: with k+ of them positive and k-
-    // negative, k+ k- of the k (k - 1) / 2 votes.
-    int plus = 0, minus = 0, total = 0;
+    // The corrected depth signs zeta_a s_a: k+ of them positive, k- negative.
+    int plus = 0, minus = 0;
     for (int k = start[p]; k < start[p + 1]; ++k) {
       const int t = result.camera_signs[flat[k].first] * flat[k].second;
-      ++total;
       (t > 0 ? plus : minus) += 1;
     }
+    const int balance = plus - minus, total = plus + minus;
+    result.point_signs[p] = balance >= 0 ? (total == 0 ? 0 : 1) : -1;
+    // A pair's vote s_a s_b contradicts the signs iff the corrected depth
+    // signs differ: k+ k- of the k (k - 1) / 2 votes.
     result.num_votes += total * (total - 1) / 2;
     result.num_inconsistent_votes += plus * minus;
   }
