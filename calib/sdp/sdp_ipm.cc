@@ -603,6 +603,20 @@ class Ipm {
     for (const BlockState& st : B_) (*z)[st.index] = st.z / divisor;
     for (int p = 0; p < W_.k; ++p) (*z)[W_.index[p]] = Unsvec(W_.z.data() + 3 * p) / divisor;
   }
+  // The same from a copy of the duals' state (the generic blocks' Z and the
+  // batch's stacked svecs, as KeepDuals stores them).
+  void StoreDuals(double divisor, const std::vector<BMat>& zb, const VectorXd& zw,
+                  std::vector<MatrixXd>* z) const {
+    z->resize(P_.blocks.size());
+    for (size_t k = 0; k < B_.size(); ++k) (*z)[B_[k].index] = zb[k] / divisor;
+    for (int p = 0; p < W_.k; ++p) (*z)[W_.index[p]] = Unsvec(zw.data() + 3 * p) / divisor;
+  }
+  // Copies the duals' state (no allocation once the copies have their size).
+  void KeepDuals(std::vector<BMat>* zb, VectorXd* zw) const {
+    zb->resize(B_.size());
+    for (size_t k = 0; k < B_.size(); ++k) (*zb)[k] = B_[k].z;
+    *zw = W_.z;
+  }
 
   const ConeProblem& P_;  // the structure (sizes, variables) and, scaled by sc_, the data
   const ConeScaling& sc_;
@@ -959,6 +973,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
   double hnorm2 = hlp_.squaredNorm();
   W_ = PairBatch();
   std::vector<int> generic;
+  W_.index.reserve(P_.blocks.size());
   // The batch stores its rows densely over all m variables (3k x m): for the
   // few variables of these problems that is what makes it fast; for a
   // problem with many variables (each 2x2 block using a handful) the
@@ -1041,7 +1056,10 @@ ConeSolution Ipm<BMat, BVec>::Run() {
   struct Best {
     double merit = std::numeric_limits<double>::infinity();
     VectorXd x, zl;
-    std::vector<MatrixXd> z;
+    // Its duals' state (KeepDuals; unpacked by StoreDuals only when returned).
+    std::vector<BMat> zb;
+    VectorXd zw;
+    double tau = 1.0;
     double pcost = 0, dcost = 0, pres = 0, dres = 0, gap = 0;
   } best;
   int stall = 0;
@@ -1117,7 +1135,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       sol.z_lp = VectorXd::Zero(nl);
     } else if (use_best) {
       sol.x = best.x;
-      sol.z = best.z;
+      StoreDuals(best.tau, best.zb, best.zw, &sol.z);
       sol.z_lp = best.zl;
     } else {
       sol.x = x_ / tau_;
@@ -1163,7 +1181,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       if (merit < best.merit) {
         best.merit = merit;
         best.x = x_ / tau_;
-        StoreDuals(tau_, &best.z);
+        KeepDuals(&best.zb, &best.zw);
+        best.tau = tau_;
         best.zl = zl_ / tau_;
         best.pcost = pcost;
         best.dcost = dcost;

@@ -50,7 +50,6 @@ void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* use
   const int n = F.rows();
   const int nv = std::min(F.num_vars(), P->m);
   used->assign(nv, -1);
-  std::vector<int> vars;
   // F is symmetric (one stored entry per pair (i, j)): the upper triangle.
   for (int j = 0; j < n; ++j) {
     for (int i = 0; i <= j; ++i) {
@@ -61,6 +60,8 @@ void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* use
       }
     }
   }
+  std::vector<int> vars;
+  vars.reserve(std::count(used->begin(), used->end(), 0));
   for (int v = 0; v < nv; ++v) {
     if ((*used)[v] < 0) continue;
     (*used)[v] = static_cast<int>(vars.size());
