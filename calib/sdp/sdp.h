@@ -26,9 +26,11 @@
 // is replaced by the exactly equivalent linear SDP "maximize t subject to
 // t <= (det G(x))^(1/n), G(x) >= 0". Since log det G = n log((det G)^(1/n))
 // and log is increasing, both have the same argmax x. For n = 1 we maximize
-// G(x) directly; for n = 2, G = [a b; b c], we use the single 3x3 LMI
-//   [a b t; b c 0; t 0 c] >= 0  <=>  c >= 0, a c >= b^2 + t^2,
-// i.e. t <= sqrt(det G); for n >= 3 the standard det-root construction of
+// G(x) directly; for n = 2, G = [a b; b c], t <= sqrt(det G), i.e.
+// c >= 0, a c >= b^2 + t^2, by two 2x2 LMIs with an auxiliary u,
+//   [a t; t u] >= 0,  [a b; b c - u] >= 0
+// (the same set as the 3x3 LMI [a b t; b c 0; t 0 c] >= 0; 2x2 blocks are
+// batched); for n >= 3 the standard det-root construction of
 // Ben-Tal & Nemirovski: [G D; D' Diag(D)] >= 0 with D lower triangular, and
 // t <= geometric mean of diag(D) by a tree of 2x2 LMIs. The auxiliary
 // variables and LMIs are internal: x, duals and residuals in the result refer

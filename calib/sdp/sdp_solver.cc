@@ -115,15 +115,24 @@ SdpModel LinearizeLogDet(const SdpModel& model) {
     return lin;
   }
   if (n == 2) {
-    // [a b t; b c 0; t 0 c] >= 0  <=>  c >= 0, a c >= b^2 + t^2.
+    // c >= 0, a c >= b^2 + t^2 (t <= sqrt(det G)) as two 2x2 LMIs with an
+    // auxiliary u: [a t; t u] >= 0 (a u >= t^2) and [a b; b c - u] >= 0
+    // (a (c - u) >= b^2); summed, a c >= b^2 + t^2, and conversely u = t^2 / a
+    // satisfies both (u = 0 when a = 0, where then b = t = 0). The same set as
+    // the 3x3 LMI [a b t; b c 0; t 0 c] >= 0, but the solver batches 2x2
+    // blocks (SdpOptions::batch_2x2_blocks). u before t: t stays last.
+    const AffineExpr u = AffineExpr::Var(lin.AddVariable());
     const AffineExpr t = AffineExpr::Var(lin.AddVariable());
-    AffineMatrix L(3);
-    L.Set(0, 0, G(0, 0));
-    L.Set(0, 1, G(0, 1));
-    L.Set(1, 1, G(1, 1));
-    L.Set(2, 2, G(1, 1));
-    L.Set(0, 2, t);
-    lin.AddLmi(std::move(L));
+    AffineMatrix L1(2);
+    L1.Set(0, 0, G(0, 0));
+    L1.Set(0, 1, t);
+    L1.Set(1, 1, u);
+    lin.AddLmi(std::move(L1));
+    AffineMatrix L2(2);
+    L2.Set(0, 0, G(0, 0));
+    L2.Set(0, 1, G(0, 1));
+    L2.Set(1, 1, G(1, 1) - u);
+    lin.AddLmi(std::move(L2));
     lin.SetObjective(-t);
     return lin;
   }
