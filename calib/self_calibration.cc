@@ -189,6 +189,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   std::vector<Matrix34d> Pc(n);
   for (int i = 0; i < n; ++i) Pc[i] = result.camera_signs[i] * P[i];
   std::vector<Eigen::Vector4d> Xc;
+  Xc.reserve(rec.points.size());
   for (size_t p = 0; p < rec.points.size(); ++p) {
     if (point_signs[p] != 0) Xc.push_back(point_signs[p] * rec.points[p]);
   }

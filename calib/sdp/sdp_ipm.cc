@@ -744,7 +744,11 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   for (int i = 0; i < m_ && W_.k > 0; ++i) {
     for (int j = 0; j <= i; ++j) M_(i, j) += W_.At.col(i).dot(W_.At.col(j));
   }
-  if (P_.num_lp() > 0) M_.template selfadjointView<Eigen::Lower>().rankUpdate(Atl_.transpose());
+  // The LP rows' share, Atl_' Atl_, the same way (Eigen's rank update, a
+  // blocked GEMM, cost more than the products themselves at these sizes).
+  for (int i = 0; i < m_ && P_.num_lp() > 0; ++i) {
+    for (int j = 0; j <= i; ++j) M_(i, j) += Atl_.col(i).dot(Atl_.col(j));
+  }
   // Its Cholesky factor R'R = M + reg I (a tiny Tikhonov term keeps R
   // invertible) when M is well conditioned: the factor's diagonal spreads by
   // less than kCholeskyMinDiagonalRatio (cond(M) < ~1e8); the refinement step
