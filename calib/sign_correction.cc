@@ -33,9 +33,10 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
   }
 
   // Depth signs sgn(w) of every observation, grouped by point (one flat
-  // array, point p's (view, sgn w) in [start[p], start[p + 1]), in the order of
-  // the observations): w = (P X)_3 needs only the third row. Two passes over
-  // the observations (count, then fill) with the signs kept in between.
+  // array, point p's (view, sgn w) in [start[p], start[p + 1]), each point's
+  // views in increasing order): w = (P X)_3 needs only the third row. Two
+  // passes over the observations (count, then fill) with the signs kept in
+  // between.
   std::vector<Eigen::Vector4d> third_rows(n);
   for (int i = 0; i < n; ++i) third_rows[i] = P[i].row(2).transpose();
   std::vector<int> start(m + 1, 0);
@@ -60,13 +61,18 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
       if (obs_sign[o] == 0) continue;
       flat[next[observations[o].point]++] = {observations[o].view, obs_sign[o]};
     }
+    // Each point's views in increasing order (observations usually come
+    // sorted by view, so the check is all that runs).
+    for (int p = 0; p < m; ++p) {
+      const auto first = flat.begin() + start[p], last = flat.begin() + start[p + 1];
+      if (!std::is_sorted(first, last)) std::sort(first, last);
+    }
   }
 
   // Votes per pair (i < j): agree - disagree, and the number of points. A
-  // track of k views casts k (k - 1) / 2 votes (the product of the two depth
-  // signs: symmetric in the pair, so each is added at (min, max) of its views,
-  // whatever their order in the track); they are summed in a dense n x n table
-  // up to kMaxDenseViews views, in a map beyond.
+  // track of k views casts k (k - 1) / 2 votes; they are summed in a dense
+  // n x n table (row pointers, views sorted: i < j) up to kMaxDenseViews
+  // views, in a map beyond.
   constexpr int kMaxDenseViews = 1024;
   const bool dense = n <= kMaxDenseViews;
   struct Votes {
@@ -79,12 +85,12 @@ SignCorrectionResult CorrectSigns(const std::vector<Matrix34d>& P,
     const std::pair<int, int>* views = flat.data() + start[p];
     const int k = start[p + 1] - start[p];
     for (int a = 0; a < k; ++a) {
-      const int va = views[a].first, sa = views[a].second;
+      const int i = views[a].first, sa = views[a].second;
+      Votes* row = dense ? table.data() + static_cast<size_t>(i) * n : nullptr;
       for (int b = a + 1; b < k; ++b) {
-        const int vb = views[b].first;
-        if (vb == va) continue;  // the same view twice
-        const int i = std::min(va, vb), j = std::max(va, vb);
-        Votes& v = dense ? table[static_cast<size_t>(i) * n + j] : votes[{i, j}];
+        const int j = views[b].first;
+        if (j == i) continue;  // the same view twice
+        Votes& v = dense ? row[j] : votes[{i, j}];
         v.balance += sa * views[b].second;
         v.count += 1;
       }
