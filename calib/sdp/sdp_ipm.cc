@@ -578,12 +578,36 @@ struct PairBatch {
   }
 };
 
+// The generic blocks' states of the last solve on this thread, kept for the
+// next one. A state holds ~20 fixed-capacity matrices (~23 KB per block for
+// kMaxSmallBlock = 12) plus its coefficient matrices: a DAQ margin problem
+// (16 blocks, ~10 variables) takes ~0.7 MB, which the allocator could return
+// to the system at the end of each solve (heap trimming) and fault back in
+// at the next: sdp_benchmark's DAQ solves ran 1.4x slower with ~10x the page
+// faults when another class had run before (the heap's layout decides).
+// Reused, the storage stays mapped; the states are re-initialised by Run as
+// fresh ones are (every member is written before it is read). Not kept above
+// kMaxPooledBytes.
+template <typename BMat, typename BVec>
+std::vector<BlockStateT<BMat, BVec>>& BlockStatePool() {
+  thread_local std::vector<BlockStateT<BMat, BVec>> pool;
+  return pool;
+}
+constexpr size_t kMaxPooledBytes = size_t{64} << 20;
+
 template <typename BMat, typename BVec>
 class Ipm {
  public:
   using BlockState = BlockStateT<BMat, BVec>;
   // P as scaled by sc (see ConeScaling).
-  Ipm(const ConeProblem& P, const ConeScaling& sc, const SdpOptions& o) : P_(P), sc_(sc), o_(o) {}
+  Ipm(const ConeProblem& P, const ConeScaling& sc, const SdpOptions& o) : P_(P), sc_(sc), o_(o) {
+    B_.swap(BlockStatePool<BMat, BVec>());
+  }
+  ~Ipm() {
+    if (B_.capacity() * sizeof(BlockState) <= kMaxPooledBytes) B_.swap(BlockStatePool<BMat, BVec>());
+  }
+  Ipm(const Ipm&) = delete;
+  Ipm& operator=(const Ipm&) = delete;
   ConeSolution Run();
 
  private:
@@ -603,18 +627,32 @@ class Ipm {
     for (const BlockState& st : B_) (*z)[st.index] = st.z / divisor;
     for (int p = 0; p < W_.k; ++p) (*z)[W_.index[p]] = Unsvec(W_.z.data() + 3 * p) / divisor;
   }
-  // The same from a copy of the duals' state (the generic blocks' Z and the
-  // batch's stacked svecs, as KeepDuals stores them).
-  void StoreDuals(double divisor, const std::vector<BMat>& zb, const VectorXd& zw,
+  // The same from a copy of the duals' state (the generic blocks' Z packed
+  // one after the other, column-major, and the batch's stacked svecs, as
+  // KeepDuals stores them).
+  void StoreDuals(double divisor, const VectorXd& zb, const VectorXd& zw,
                   std::vector<MatrixXd>* z) const {
     z->resize(P_.blocks.size());
-    for (size_t k = 0; k < B_.size(); ++k) (*z)[B_[k].index] = zb[k] / divisor;
+    Eigen::Index offset = 0;
+    for (const BlockState& st : B_) {
+      (*z)[st.index] = Eigen::Map<const MatrixXd>(zb.data() + offset, st.n, st.n) / divisor;
+      offset += static_cast<Eigen::Index>(st.n) * st.n;
+    }
     for (int p = 0; p < W_.k; ++p) (*z)[W_.index[p]] = Unsvec(zw.data() + 3 * p) / divisor;
   }
-  // Copies the duals' state (no allocation once the copies have their size).
-  void KeepDuals(std::vector<BMat>* zb, VectorXd* zw) const {
-    zb->resize(B_.size());
-    for (size_t k = 0; k < B_.size(); ++k) (*zb)[k] = B_[k].z;
+  // Copies the duals' state into two flat vectors (no allocation once they
+  // have their size; packed, not one fixed-capacity matrix per block, so that
+  // the copy stays small: a vector of BMat made the heap grow and shrink by
+  // ~20 KB per DAQ solve, the allocator trimming and refaulting it).
+  void KeepDuals(VectorXd* zb, VectorXd* zw) const {
+    Eigen::Index size = 0;
+    for (const BlockState& st : B_) size += static_cast<Eigen::Index>(st.n) * st.n;
+    zb->resize(size);
+    Eigen::Index offset = 0;
+    for (const BlockState& st : B_) {
+      Eigen::Map<MatrixXd>(zb->data() + offset, st.n, st.n) = st.z;
+      offset += static_cast<Eigen::Index>(st.n) * st.n;
+    }
     *zw = W_.z;
   }
 
@@ -1061,8 +1099,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     double merit = std::numeric_limits<double>::infinity();
     VectorXd x, zl;
     // Its duals' state (KeepDuals; unpacked by StoreDuals only when returned).
-    std::vector<BMat> zb;
-    VectorXd zw;
+    VectorXd zb, zw;
     double tau = 1.0;
     double pcost = 0, dcost = 0, pres = 0, dres = 0, gap = 0;
   } best;
