@@ -641,9 +641,8 @@ class Ipm {
     for (int p = 0; p < W_.k; ++p) (*z)[W_.index[p]] = Unsvec(zw.data() + 3 * p) / divisor;
   }
   // Copies the duals' state into two flat vectors (no allocation once they
-  // have their size; packed, not one fixed-capacity matrix per block, so that
-  // the copy stays small: a vector of BMat made the heap grow and shrink by
-  // ~20 KB per DAQ solve, the allocator trimming and refaulting it).
+  // have their size; packed, n^2 doubles per block instead of one
+  // fixed-capacity matrix, ~1.2 KB, so that the copy stays small).
   void KeepDuals(VectorXd* zb, VectorXd* zw) const {
     Eigen::Index size = 0;
     for (const BlockState& st : B_) size += static_cast<Eigen::Index>(st.n) * st.n;
