@@ -776,16 +776,17 @@ bool Ipm<BMat, BVec>::FactorSchur() {
       }
     });
   }
-  // The batch's share, W_.At' W_.At, by column inner products (m is a few:
-  // Eigen's rank update spends more on its blocking logic than on these).
-  for (int i = 0; i < m_ && W_.k > 0; ++i) {
-    for (int j = 0; j <= i; ++j) M_(i, j) += W_.At.col(i).dot(W_.At.col(j));
-  }
-  // The LP rows' share, Atl_' Atl_, the same way (Eigen's rank update, a
-  // blocked GEMM, cost more than the products themselves at these sizes).
-  for (int i = 0; i < m_ && P_.num_lp() > 0; ++i) {
-    for (int j = 0; j <= i; ++j) M_(i, j) += Atl_.col(i).dot(Atl_.col(j));
-  }
+  // The batch's share W_.At' W_.At and the LP rows' share Atl_' Atl_, by
+  // column inner products into M's lower triangle (m is a few: Eigen's rank
+  // update, a blocked GEMM, spends more on its packing and blocking than on
+  // these products).
+  auto add_gram = [&](const MatrixXd& A) {
+    for (int i = 0; i < m_; ++i) {
+      for (int j = 0; j <= i; ++j) M_(i, j) += A.col(i).dot(A.col(j));
+    }
+  };
+  if (W_.k > 0) add_gram(W_.At);
+  if (P_.num_lp() > 0) add_gram(Atl_);
   // Its Cholesky factor R'R = M + reg I (a tiny Tikhonov term keeps R
   // invertible) when M is well conditioned: the factor's diagonal spreads by
   // less than kCholeskyMinDiagonalRatio (cond(M) < ~1e8); the refinement step
