@@ -640,6 +640,13 @@ class Ipm {
     }
     for (int p = 0; p < W_.k; ++p) (*z)[W_.index[p]] = Unsvec(zw.data() + 3 * p) / divisor;
   }
+  // h'z of the current iterate (the LP part, the generic blocks, the batch).
+  double HDotZ() const {
+    double hz = P_.num_lp() > 0 ? hlp_.dot(zl_) : 0.0;
+    for (const BlockState& st : B_) hz += st.h.cwiseProduct(st.z).sum();
+    if (W_.k > 0) hz += W_.h.dot(W_.z);
+    return hz;
+  }
   // Copies the duals' state into two flat vectors (no allocation once they
   // have their size; packed, n^2 doubles per block instead of one
   // fixed-capacity matrix, ~1.2 KB, so that the copy stays small).
@@ -1112,8 +1119,11 @@ ConeSolution Ipm<BMat, BVec>::Run() {
   // limit), and the method would otherwise run on to the iteration limit.
   struct Certificate {
     double residual = std::numeric_limits<double>::infinity();
-    std::vector<MatrixXd> z;  // primal infeasibility: Z_k / -h'z
-    VectorXd zl, x;           // z_lp / -h'z; dual infeasibility: x / -c'x
+    // Primal infeasibility: the duals' state (KeepDuals) and -h'z, unpacked
+    // as Z_k / -h'z by StoreDuals only when returned; zl is z_lp / -h'z.
+    VectorXd zb, zw, zl;
+    double divisor = 1.0;
+    VectorXd x;  // dual infeasibility: x / -c'x
   } pcert, dcert;
   int cert_stall = 0;  // iterations without a 10 % better certificate
   auto finish = [&](SdpStatus status, const std::string& msg, int it) {
@@ -1158,12 +1168,10 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     sol.z.resize(P_.blocks.size());
     if (sol.status == SdpStatus::kPrimalInfeasible) {
       if (cert != nullptr) {
-        sol.z = cert->z;
+        StoreDuals(cert->divisor, cert->zb, cert->zw, &sol.z);
         sol.z_lp = cert->zl;
       } else {
-        double hz = W_.k > 0 ? W_.h.dot(W_.z) : 0.0;
-        for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
-        if (nl > 0) hz += hlp_.dot(zl_);
+        const double hz = HDotZ();
         StoreDuals(-hz, &sol.z);
         sol.z_lp = zl_ / (-hz);
       }
@@ -1191,9 +1199,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     double sz = laml_.squaredNorm();
     for (const BlockState& st : B_) sz += st.lam.squaredNorm();
     for (const Eigen::Vector2d& l : W_.lam) sz += l.squaredNorm();
-    double hz = nl > 0 ? hlp_.dot(zl_) : 0.0;
-    for (size_t k = 0; k < B_.size(); ++k) hz += B_[k].h.cwiseProduct(B_[k].z).sum();
-    if (W_.k > 0) hz += W_.h.dot(W_.z);
+    const double hz = HDotZ();
     const double cx = c_.dot(x_);
     double rz2 = rzl_.squaredNorm();
     for (const BlockState& st : B_) rz2 += st.rz.squaredNorm();
@@ -1250,7 +1256,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       }
       if (kappa_ > tau_ && pinf <= o_.reduced_tolerance && pinf < pcert.residual) {
         pcert.residual = pinf;
-        StoreDuals(-hz, &pcert.z);
+        KeepDuals(&pcert.zb, &pcert.zw);
+        pcert.divisor = -hz;
         pcert.zl = zl_ / (-hz);
       }
     }
