@@ -36,6 +36,38 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 namespace {
+// Where a column of a tall, narrow matrix (the batch's 3k svec rows, the LP
+// part's rows; m, a few, columns) has its nonzeros: rows [begin[j], end[j])
+// of column j; empty vectors mean every row. A variable that only some
+// blocks use has a short range: in the LM step SDP (22) each epigraph
+// variable t_i is in one 2x2 block of ~15 (the QUARCH LMIs use only v), in
+// the linearised (19) the auxiliaries only in the log-det tree's blocks.
+struct ColumnRanges {
+  std::vector<int> begin, end;
+  int Begin(Eigen::Index j) const { return begin.empty() ? 0 : begin[j]; }
+  Eigen::Index Length(Eigen::Index j, Eigen::Index rows) const {
+    return begin.empty() ? rows : end[j] - begin[j];
+  }
+};
+
+// y += alpha A'v and y += alpha A x, column by column over each column's
+// nonzero rows (the other products are exact zeros: the sums differ from the
+// dense ones only in their rounding order).
+void AddAtv(const MatrixXd& A, const ColumnRanges& cr, const VectorXd& v, double alpha,
+            VectorXd* y) {
+  for (Eigen::Index j = 0; j < A.cols(); ++j) {
+    const Eigen::Index b = cr.Begin(j), n = cr.Length(j, A.rows());
+    if (n > 0) (*y)(j) += alpha * A.col(j).segment(b, n).dot(v.segment(b, n));
+  }
+}
+void AddAx(const MatrixXd& A, const ColumnRanges& cr, const VectorXd& x, double alpha,
+           VectorXd* y) {
+  for (Eigen::Index j = 0; j < A.cols(); ++j) {
+    const Eigen::Index b = cr.Begin(j), n = cr.Length(j, A.rows());
+    if (n > 0) y->segment(b, n).noalias() += (alpha * x(j)) * A.col(j).segment(b, n);
+  }
+}
+
 // A <- (A + A') / 2 in place.
 void Symmetrize(MatrixXd* A) {
   for (int j = 0; j < A->cols(); ++j) {
@@ -562,6 +594,7 @@ struct PairBatch {
   MatrixXd A;              // 3k x m: svec of coef (column j: variable j)
   VectorXd h;              // 3k: svec of h
   MatrixXd At;             // 3k x m: the scaled rows, svec(Q coef Q')
+  ColumnRanges cols;       // the rows of A's (and At's) nonzeros per column
   // Stacked svecs (3k): s, z (unscaled), the residual and the scaled data,
   // the directions and the Newton system's work vectors, as BlockStateT.
   VectorXd s, z, rz, rzt, ht, ds, dz, dsa, dza, dcomp, u, z1, z2;
@@ -723,14 +756,15 @@ void Ipm<BMat, BVec>::ComputeResiduals() {
     });
   }
   if (W_.k > 0) {
-    rx_.noalias() += W_.A.transpose() * W_.z;
+    AddAtv(W_.A, W_.cols, W_.z, 1.0, &rx_);
     W_.rz = W_.s - tau_ * W_.h;
-    W_.rz.noalias() -= W_.A * x_;
+    AddAx(W_.A, W_.cols, x_, -1.0, &W_.rz);
     hz += W_.h.dot(W_.z);
   }
   if (P_.num_lp() > 0) {
-    rx_.noalias() += Alp_.transpose() * zl_;
-    rzl_ = sl_ - tau_ * hlp_ - Alp_ * x_;
+    AddAtv(Alp_, {}, zl_, 1.0, &rx_);
+    rzl_ = sl_ - tau_ * hlp_;
+    AddAx(Alp_, {}, x_, -1.0, &rzl_);
     hz += hlp_.dot(zl_);
   }
   rt_ = kappa_ + c_.dot(x_) + hz;
@@ -753,7 +787,10 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   }
   for (int p = 0; p < W_.k; ++p) {
     const Eigen::Matrix3d T = SvecCongruence(W_.Q[p]);
-    W_.At.middleRows<3>(3 * p).noalias() = T * W_.A.middleRows<3>(3 * p);
+    // Only the block's own variables' columns: the others stay zero.
+    for (const int v : P_.blocks[W_.index[p]].vars) {
+      W_.At.block<3, 1>(3 * p, v).noalias() = T * W_.A.block<3, 1>(3 * p, v);
+    }
     W_.ht.segment<3>(3 * p).noalias() = T * W_.h.segment<3>(3 * p);
     W_.rzt.segment<3>(3 * p).noalias() = T * W_.rz.segment<3>(3 * p);
   }
@@ -787,6 +824,11 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   // column inner products into M's lower triangle (m is a few: Eigen's rank
   // update, a blocked GEMM, spends more on its packing and blocking than on
   // these products).
+  // (Over all rows, the exact zeros included: restricted to the rows where
+  // both columns have nonzeros (PairBatch::cols) the products cost ~1/3 in
+  // the LM step SDP, but the changed rounding order of M moved the duals of
+  // (19) by up to 2e-5 relative against the generic blocks' (sdp_batch_test,
+  // seeds 100-109; 8e-6 before), over SdpBatch2x2.QuarchLogDet19's 1e-6.)
   auto add_gram = [&](const MatrixXd& A) {
     for (int i = 0; i < m_; ++i) {
       for (int j = 0; j <= i; ++j) M_(i, j) += A.col(i).dot(A.col(j));
@@ -930,14 +972,14 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   }
   if (W_.k > 0) {
     W_.z1 = W_.u + eta * W_.rzt;
-    rhs.noalias() += W_.At.transpose() * W_.z1;
+    AddAtv(W_.At, W_.cols, W_.z1, 1.0, &rhs);
   }
   VectorXd& ul = ul_;
   VectorXd& z1l = z1l_;
   if (P_.num_lp() > 0) {
     ul = dcomp_lp_.cwiseQuotient(laml_);
     z1l = ul + eta * rzl_.cwiseQuotient(rl_);
-    rhs.noalias() += Atl_.transpose() * z1l;
+    AddAtv(Atl_, {}, z1l, 1.0, &rhs);
   }
   SolveSchur(rhs, &x1_);
   const VectorXd& x1 = x1_;
@@ -953,11 +995,11 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
     });
   }
   if (W_.k > 0) {
-    W_.z1.noalias() -= W_.At * x1;
+    AddAx(W_.At, W_.cols, x1, -1.0, &W_.z1);
     t1 += W_.ht.dot(W_.z1);
   }
   if (P_.num_lp() > 0) {
-    z1l.noalias() -= Atl_ * x1;
+    AddAx(Atl_, {}, x1, -1.0, &z1l);
     t1 += htl_.dot(z1l);
   }
   dtau_ = (-eta * rt_ - dkappa_rhs / tau_ - t1) / (-kappa_ / tau_ + t2_);
@@ -1053,6 +1095,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     W_.lam_new = W_.lam;
     W_.inv.resize(W_.k);
     for (int p = 0; p < W_.k; ++p) W_.SetReciprocals(p);
+    W_.cols.begin.assign(m_, n3);
+    W_.cols.end.assign(m_, 0);
     for (int p = 0; p < W_.k; ++p) {
       const int k = W_.index[p];
       const ConeBlock& b = P_.blocks[k];
@@ -1064,11 +1108,16 @@ ConeSolution Ipm<BMat, BVec>::Run() {
         sc_.ScaleBlock(k, b.coef[j], sc_.d(b.vars[j]), &M);
         Svec(M, v);
         for (int i = 0; i < 3; ++i) W_.A(3 * p + i, b.vars[j]) += v[i];
+        W_.cols.begin[b.vars[j]] = std::min(W_.cols.begin[b.vars[j]], 3 * p);
+        W_.cols.end[b.vars[j]] = 3 * p + 3;
       }
       const double id[3] = {1.0, 0.0, 1.0};
       for (int i = 0; i < 3; ++i) W_.s(3 * p + i) = W_.z(3 * p + i) = id[i];
       nu += 2;
       hnorm2 += W_.h.segment<3>(3 * p).squaredNorm();
+    }
+    for (int j = 0; j < m_; ++j) {
+      if (W_.cols.end[j] == 0) W_.cols.begin[j] = 0;  // unused: an empty range
     }
   }
   B_.resize(generic.size());
@@ -1313,8 +1362,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
           }
         });
       }
-      if (W_.k > 0) rhs2.noalias() -= W_.At.transpose() * W_.ht;
-      if (nl > 0) rhs2.noalias() -= Atl_.transpose() * htl_;
+      if (W_.k > 0) AddAtv(W_.At, W_.cols, W_.ht, -1.0, &rhs2);
+      if (nl > 0) AddAtv(Atl_, {}, htl_, -1.0, &rhs2);
       SolveSchur(rhs2, &x2_);
       t2_ = c_.dot(x2_);
       for (size_t k = 0; k < B_.size(); ++k) {
@@ -1331,11 +1380,12 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       }
       if (W_.k > 0) {
         W_.z2 = -W_.ht;
-        W_.z2.noalias() -= W_.At * x2_;
+        AddAx(W_.At, W_.cols, x2_, -1.0, &W_.z2);
         t2_ += W_.ht.dot(W_.z2);
       }
       if (nl > 0) {
-        z2l_ = -htl_ - Atl_ * x2_;
+        z2l_ = -htl_;
+        AddAx(Atl_, {}, x2_, -1.0, &z2l_);
         t2_ += htl_.dot(z2l_);
       }
     }
