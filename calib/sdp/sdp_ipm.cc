@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <tuple>
 #include <type_traits>
 #include <utility>
 
@@ -628,6 +629,19 @@ std::vector<BlockStateT<BMat, BVec>>& BlockStatePool() {
 }
 constexpr size_t kMaxPooledBytes = size_t{64} << 20;
 
+// A tuple of the types a tuple of references refers to.
+template <typename Tuple>
+struct DecayedTuple;
+template <typename... T>
+struct DecayedTuple<std::tuple<T...>> {
+  using type = std::tuple<std::decay_t<T>...>;
+};
+template <typename Refs, typename Values, size_t... I>
+void SwapElements(Refs& refs, Values& values, std::index_sequence<I...>) {
+  using std::swap;
+  (swap(std::get<I>(refs), std::get<I>(values)), ...);
+}
+
 template <typename BMat, typename BVec>
 class Ipm {
  public:
@@ -635,9 +649,11 @@ class Ipm {
   // P as scaled by sc (see ConeScaling).
   Ipm(const ConeProblem& P, const ConeScaling& sc, const SdpOptions& o) : P_(P), sc_(sc), o_(o) {
     B_.swap(BlockStatePool<BMat, BVec>());
+    SwapWorkStorage();
   }
   ~Ipm() {
     if (B_.capacity() * sizeof(BlockState) <= kMaxPooledBytes) B_.swap(BlockStatePool<BMat, BVec>());
+    SwapWorkStorage();
   }
   Ipm(const Ipm&) = delete;
   Ipm& operator=(const Ipm&) = delete;
@@ -693,6 +709,28 @@ class Ipm {
       offset += static_cast<Eigen::Index>(st.n) * st.n;
     }
     *zw = W_.z;
+  }
+
+  // The members that own heap storage (every vector and matrix but the
+  // block states, which BlockStatePool keeps), and their exchange with a
+  // per-thread copy: the constructor takes the storage the last Ipm on this
+  // thread left, the destructor gives its own back. A solve of the same
+  // shape as the last one (the LM step SDPs (22) of one constrained LM run)
+  // then allocates nothing here: ~50 allocations and frees per solve
+  // before. Run writes every member before reading it, as for fresh
+  // (empty) ones; the batch is re-initialised member by member (Run). An
+  // Ipm constructed while another is alive on the same thread starts empty.
+  auto WorkStorage() {
+    return std::tie(c_, Alp_, hlp_, W_, x_, sl_, zl_, rl_, laml_, rzl_, Atl_, htl_, dsl_, dzl_,
+                    dsla_, dzla_, dcomp_lp_, rx_, S_, qr_, R_, Rinv_diag_, M_, llt_, x2_, z2_,
+                    z2l_, dx_, schur_ax_, schur_r_, rhs_, x1_, ul_, z1l_);
+  }
+  void SwapWorkStorage() {
+    using Refs = decltype(WorkStorage());
+    using Values = typename DecayedTuple<Refs>::type;
+    thread_local Values pool;
+    Refs refs = WorkStorage();
+    SwapElements(refs, pool, std::make_index_sequence<std::tuple_size<Values>::value>());
   }
 
   const ConeProblem& P_;  // the structure (sizes, variables) and, scaled by sc_, the data
@@ -1062,7 +1100,8 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     hlp_.resize(0);
   }
   double hnorm2 = hlp_.squaredNorm();
-  W_ = PairBatch();
+  // (W_ may hold the storage of an earlier solve: SwapWorkStorage.)
+  W_.index.clear();
   std::vector<int> generic;
   W_.index.reserve(P_.blocks.size());
   // The batch stores its rows densely over all m variables (3k x m): for the
@@ -1080,6 +1119,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     }
   }
   W_.k = static_cast<int>(W_.index.size());
+  if (W_.k == 0) W_ = PairBatch();  // no stale rows (KeepDuals copies W_.z)
   if (W_.k > 0) {
     const int n3 = 3 * W_.k;
     W_.A = MatrixXd::Zero(n3, m_);
