@@ -662,6 +662,13 @@ class Ipm {
  private:
   void ComputeResiduals();
   bool FactorSchur();
+  // R_ (upper triangle; the strict lower one is not written) with
+  // R'R = M_ + reg I, M_'s lower triangle read; false if that is not
+  // numerically positive definite. Written out for the few variables of
+  // these problems, where Eigen's LLT (its blocked driver and rank updates)
+  // spent ~1.2k instructions on a 6x6 factorisation; the same arithmetic
+  // as its unblocked kernel up to the order of the sums.
+  bool CholeskyUpper(double reg);
   // *x = M^-1 b (x must not alias b).
   void SolveSchur(const VectorXd& b, VectorXd* x);
   // Solves the Newton system with the given complementarity right-hand sides
@@ -722,7 +729,7 @@ class Ipm {
   // Ipm constructed while another is alive on the same thread starts empty.
   auto WorkStorage() {
     return std::tie(c_, Alp_, hlp_, W_, x_, sl_, zl_, rl_, laml_, rzl_, Atl_, htl_, dsl_, dzl_,
-                    dsla_, dzla_, dcomp_lp_, rx_, S_, qr_, R_, Rinv_diag_, M_, llt_, x2_, z2_,
+                    dsla_, dzla_, dcomp_lp_, rx_, S_, qr_, R_, Rinv_diag_, M_, x2_, z2_,
                     z2l_, dx_, schur_ax_, schur_r_, rhs_, x1_, ul_, z1l_);
   }
   void SwapWorkStorage() {
@@ -760,7 +767,6 @@ class Ipm {
   MatrixXd R_;    // R'R = M = A~'A~ (+ tiny regularisation)
   VectorXd Rinv_diag_;  // 1 / diag(R_) (SolveSchur multiplies: 6 solves per iteration)
   MatrixXd M_;    // M (lower triangle, unregularised)
-  Eigen::LLT<MatrixXd> llt_;
   bool use_qr_ = false;  // R_ from the QR of S_ (M ill conditioned)
   VectorXd x2_;
   double t2_ = 0.0;  // c'x2 + h~'z2
@@ -887,15 +893,11 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   // badly conditioned problems.
   const double reg = 1e-14 * std::max(1.0, M_.diagonal().maxCoeff());
   constexpr double kCholeskyMinDiagonalRatio = 1e-4;
-  M_.diagonal().array() += reg;
-  llt_.compute(M_);
-  M_.diagonal().array() -= reg;  // M_ is the unregularised M again (refinement)
   use_qr_ = false;
-  if (llt_.info() == Eigen::Success) {
-    const auto d = llt_.matrixLLT().diagonal();
+  if (CholeskyUpper(reg)) {
+    const auto d = R_.diagonal();
     if (d.allFinite() && d.minCoeff() > kCholeskyMinDiagonalRatio * d.maxCoeff()) {
-      R_ = llt_.matrixU();
-      Rinv_diag_ = R_.diagonal().cwiseInverse();
+      Rinv_diag_ = d.cwiseInverse();
       return true;
     }
   }
@@ -932,6 +934,30 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     if (!(std::abs(R_(i, i)) > 0) || !std::isfinite(R_(i, i))) return false;
   }
   Rinv_diag_ = R_.diagonal().cwiseInverse();
+  return true;
+}
+
+template <typename BMat, typename BVec>
+bool Ipm<BMat, BVec>::CholeskyUpper(double reg) {
+  // Column by column: R(0..j, j) from R(0..j-1, 0..j-1) and M(j, 0..j), each
+  // entry a dot of two contiguous column pieces of R.
+  R_.resize(m_, m_);
+  const int m = m_;
+  double* R = R_.data();
+  const double* M = M_.data();
+  for (int j = 0; j < m; ++j) {
+    double* rj = R + static_cast<size_t>(j) * m;
+    for (int i = 0; i < j; ++i) {
+      const double* ri = R + static_cast<size_t>(i) * m;
+      double t = M[static_cast<size_t>(i) * m + j];  // M(j, i), lower triangle
+      for (int k = 0; k < i; ++k) t -= ri[k] * rj[k];
+      rj[i] = t / ri[i];
+    }
+    double d = M[static_cast<size_t>(j) * m + j] + reg;
+    for (int k = 0; k < j; ++k) d -= rj[k] * rj[k];
+    if (!(d > 0)) return false;
+    rj[j] = std::sqrt(d);
+  }
   return true;
 }
 
