@@ -727,6 +727,9 @@ class Ipm {
   // before. Run writes every member before reading it, as for fresh
   // (empty) ones; the batch is re-initialised member by member (Run). An
   // Ipm constructed while another is alive on the same thread starts empty.
+  // Unlike the block states it is kept whatever its size: O(rows m) doubles
+  // for rows the stacked svec and LP rows, ~0.1 MB for the LM step SDP at 64
+  // views (consecutive pairs, ~390 rows, m = 6), ~4 MB with all 2016 pairs.
   auto WorkStorage() {
     return std::tie(c_, Alp_, hlp_, W_, x_, sl_, zl_, rl_, laml_, rzl_, Atl_, htl_, dsl_, dzl_,
                     dsla_, dzla_, dcomp_lp_, rx_, S_, qr_, R_, Rinv_diag_, M_, x2_, z2_,
