@@ -37,34 +37,31 @@ using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 namespace {
-// Where a column of a tall, narrow matrix (the batch's 3k svec rows, the LP
-// part's rows; m, a few, columns) has its nonzeros: rows [begin[j], end[j])
-// of column j; empty vectors mean every row. A variable that only some
-// blocks use has a short range: in the LM step SDP (22) each epigraph
-// variable t_i is in one 2x2 block of ~15 (the QUARCH LMIs use only v), in
-// the linearised (19) the auxiliaries only in the log-det tree's blocks.
+// Where each column of the 2x2 batch's 3k x m svec rows has its nonzeros:
+// rows [begin[j], end[j]) of column j (empty when no block uses variable j).
+// A variable that only some blocks use has a short range: in the LM step SDP
+// (22) each epigraph variable t_i is in one 2x2 block of ~15 (the QUARCH LMIs
+// use only v), in the linearised (19) the auxiliaries only in the log-det
+// tree's blocks.
 struct ColumnRanges {
   std::vector<int> begin, end;
-  int Begin(Eigen::Index j) const { return begin.empty() ? 0 : begin[j]; }
-  Eigen::Index Length(Eigen::Index j, Eigen::Index rows) const {
-    return begin.empty() ? rows : end[j] - begin[j];
-  }
 };
 
 // y += alpha A'v and y += alpha A x, column by column over each column's
 // nonzero rows (the other products are exact zeros: the sums differ from the
-// dense ones only in their rounding order).
+// dense ones only in their rounding order). Over all rows (the LP part) this
+// column-by-column form is slower than Eigen's products, which stay there.
 void AddAtv(const MatrixXd& A, const ColumnRanges& cr, const VectorXd& v, double alpha,
             VectorXd* y) {
   for (Eigen::Index j = 0; j < A.cols(); ++j) {
-    const Eigen::Index b = cr.Begin(j), n = cr.Length(j, A.rows());
+    const Eigen::Index b = cr.begin[j], n = cr.end[j] - cr.begin[j];
     if (n > 0) (*y)(j) += alpha * A.col(j).segment(b, n).dot(v.segment(b, n));
   }
 }
 void AddAx(const MatrixXd& A, const ColumnRanges& cr, const VectorXd& x, double alpha,
            VectorXd* y) {
   for (Eigen::Index j = 0; j < A.cols(); ++j) {
-    const Eigen::Index b = cr.Begin(j), n = cr.Length(j, A.rows());
+    const Eigen::Index b = cr.begin[j], n = cr.end[j] - cr.begin[j];
     if (n > 0) y->segment(b, n).noalias() += (alpha * x(j)) * A.col(j).segment(b, n);
   }
 }
@@ -809,9 +806,8 @@ void Ipm<BMat, BVec>::ComputeResiduals() {
     hz += W_.h.dot(W_.z);
   }
   if (P_.num_lp() > 0) {
-    AddAtv(Alp_, {}, zl_, 1.0, &rx_);
-    rzl_ = sl_ - tau_ * hlp_;
-    AddAx(Alp_, {}, x_, -1.0, &rzl_);
+    rx_.noalias() += Alp_.transpose() * zl_;
+    rzl_ = sl_ - tau_ * hlp_ - Alp_ * x_;
     hz += hlp_.dot(zl_);
   }
   rt_ = kappa_ + c_.dot(x_) + hz;
@@ -1046,7 +1042,7 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
   if (P_.num_lp() > 0) {
     ul = dcomp_lp_.cwiseQuotient(laml_);
     z1l = ul + eta * rzl_.cwiseQuotient(rl_);
-    AddAtv(Atl_, {}, z1l, 1.0, &rhs);
+    rhs.noalias() += Atl_.transpose() * z1l;
   }
   SolveSchur(rhs, &x1_);
   const VectorXd& x1 = x1_;
@@ -1066,7 +1062,7 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
     t1 += W_.ht.dot(W_.z1);
   }
   if (P_.num_lp() > 0) {
-    AddAx(Atl_, {}, x1, -1.0, &z1l);
+    z1l.noalias() -= Atl_ * x1;
     t1 += htl_.dot(z1l);
   }
   dtau_ = (-eta * rt_ - dkappa_rhs / tau_ - t1) / (-kappa_ / tau_ + t2_);
@@ -1432,7 +1428,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
         });
       }
       if (W_.k > 0) AddAtv(W_.At, W_.cols, W_.ht, -1.0, &rhs2);
-      if (nl > 0) AddAtv(Atl_, {}, htl_, -1.0, &rhs2);
+      if (nl > 0) rhs2.noalias() -= Atl_.transpose() * htl_;
       SolveSchur(rhs2, &x2_);
       t2_ = c_.dot(x2_);
       for (size_t k = 0; k < B_.size(); ++k) {
@@ -1453,8 +1449,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
         t2_ += W_.ht.dot(W_.z2);
       }
       if (nl > 0) {
-        z2l_ = -htl_;
-        AddAx(Atl_, {}, x2_, -1.0, &z2l_);
+        z2l_ = -htl_ - Atl_ * x2_;
         t2_ += htl_.dot(z2l_);
       }
     }
