@@ -77,6 +77,29 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
   const double nu0 = lm_damping ? 2.0 : options.rejection_factor;
   double nu = nu0;
   std::string why;
+  // The step SDP (22) (see below), built at the first step that needs it:
+  // min t_1 + t_2 + t_3 over (v, t) subject to [1 v_i; v_i t_i] >= 0 and
+  // one 2x2 LMI per QUARCH LMI, whose data (affine in v) each step sets in
+  // place.
+  SdpModel step_model;
+  auto build_step_model = [&]() {
+    step_model = SdpModel(6);
+    for (int r = 0; r < 3; ++r) {
+      AffineMatrix Q(2);
+      Q.Set(0, 0, AffineExpr(1.0));
+      Q.Set(0, 1, AffineExpr::Var(r));
+      Q.Set(1, 1, AffineExpr::Var(3 + r));
+      step_model.AddLmi(std::move(Q));
+    }
+    for (size_t l = 0; l < lmis.size(); ++l) {
+      AffineMatrix Lm(2);
+      for (const auto& [i, j] : {std::pair(0, 0), std::pair(0, 1), std::pair(1, 1)}) {
+        Lm.Set(i, j, AffineExpr(0.0, Eigen::VectorXd::Zero(3)));
+      }
+      step_model.AddLmi(std::move(Lm));
+    }
+    step_model.SetObjective(AffineExpr::Var(3) + AffineExpr::Var(4) + AffineExpr::Var(5));
+  };
   while (true) {
     const Eigen::Vector3d g = J.transpose() * F;
     if (CostBelowTolerance(f, options.absolute_cost_tolerance, &why) ||
@@ -131,23 +154,21 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
       const Eigen::Matrix3d LinvT = L.transpose().inverse();
       const double sigma = (L.transpose() * d_free).norm();
       const Eigen::Matrix3d D = sigma * LinvT;  // d = d_free + D v
-      SdpModel model(6);
-      for (int r = 0; r < 3; ++r) {
-        AffineMatrix Q(2);
-        Q.Set(0, 0, AffineExpr(1.0));
-        Q.Set(0, 1, AffineExpr::Var(r));
-        Q.Set(1, 1, AffineExpr::Var(3 + r));
-        model.AddLmi(std::move(Q));
-      }
+      // The LMIs' data of this step, in place (step_model's structure is
+      // the same at every step).
+      if (step_model.num_lmis() == 0) build_step_model();
       const Eigen::Vector4d p = Plane(*x + d_free);
-      for (const auto& lmi : lmis) {
-        AffineMatrix Lm(2);
-        Lm.Set(0, 0, AffineExpr::Dot(D.transpose() * lmi.va.head<3>(), 0, p.dot(lmi.va)));
-        Lm.Set(0, 1, AffineExpr::Dot(D.transpose() * lmi.vb.head<3>(), 0, p.dot(lmi.vb)));
-        Lm.Set(1, 1, AffineExpr::Dot(D.transpose() * lmi.vc.head<3>(), 0, p.dot(lmi.vc)));
-        model.AddLmi(std::move(Lm));
+      for (size_t l = 0; l < lmis.size(); ++l) {
+        const Lmi2& lmi = lmis[l];
+        const int k = 3 + static_cast<int>(l);
+        const Eigen::Vector3d a = D.transpose() * lmi.va.head<3>();
+        const Eigen::Vector3d b = D.transpose() * lmi.vb.head<3>();
+        const Eigen::Vector3d c = D.transpose() * lmi.vc.head<3>();
+        step_model.AssignLmiEntry(k, 0, 0, p.dot(lmi.va), a);
+        step_model.AssignLmiEntry(k, 0, 1, p.dot(lmi.vb), b);
+        step_model.AssignLmiEntry(k, 1, 1, p.dot(lmi.vc), c);
       }
-      model.SetObjective(AffineExpr::Var(3) + AffineExpr::Var(4) + AffineExpr::Var(5));
+      const SdpModel& model = step_model;
       const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
       summary.sdp_iterations += sdp.iterations;
       const bool stalled = (sdp.status == SdpStatus::kNumericalError ||

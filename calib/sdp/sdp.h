@@ -69,6 +69,15 @@ class AffineExpr {
   AffineExpr& operator-=(const AffineExpr& other);
   AffineExpr& operator*=(double s);
 
+  // Sets the expression to constant + coeffs'x(0 .. coeffs.size() - 1) in
+  // place: no allocation when coeffs has the size of the stored coefficients
+  // (a model's data updated between solves, e.g. the LM step SDPs (22)).
+  template <typename Derived>
+  void Assign(double constant, const Eigen::MatrixBase<Derived>& coeffs) {
+    constant_ = constant;
+    coeffs_ = coeffs;
+  }
+
  private:
   double constant_ = 0.0;
   Eigen::VectorXd coeffs_;
@@ -95,6 +104,11 @@ class AffineMatrix {
   int rows() const { return n_; }
   const AffineExpr& operator()(int i, int j) const;
   void Set(int i, int j, AffineExpr e);
+  // Entry (i, j) (and (j, i)) set in place (AffineExpr::Assign).
+  template <typename Derived>
+  void Assign(int i, int j, double constant, const Eigen::MatrixBase<Derived>& coeffs) {
+    Entry(i, j).Assign(constant, coeffs);
+  }
 
   // Largest variable index used, plus one.
   int num_vars() const;
@@ -111,6 +125,7 @@ class AffineMatrix {
   // The upper triangle, row by row ((i, j), i <= j, at Index(i, j)): the
   // matrix is symmetric, so (j, i) is the same entry.
   size_t Index(int i, int j) const;
+  AffineExpr& Entry(int i, int j);  // checked
   std::vector<AffineExpr> entries_;
 };
 
@@ -137,6 +152,15 @@ class SdpModel {
   int AddLmi(AffineMatrix&& F);  // takes F over
   // Raw form F0 + sum_i x_i F[i] >= 0.
   int AddLmi(const Eigen::MatrixXd& F0, const std::vector<Eigen::MatrixXd>& F);
+  // Sets entry (i, j) (and (j, i)) of LMI k to constant + coeffs'x in place:
+  // for a model solved repeatedly with new data and the same structure (no
+  // allocation when the entry had coefficients of this size).
+  template <typename Derived>
+  void AssignLmiEntry(int k, int i, int j, double constant,
+                      const Eigen::MatrixBase<Derived>& coeffs) {
+    LmiToAssign(k).Assign(i, j, constant, coeffs);
+    Touch(static_cast<int>(coeffs.size()));
+  }
   // e(x) >= 0. Returns the index in SdpResult::inequality_duals.
   int AddLinearInequality(const AffineExpr& e);
   // a'x + b >= 0.
@@ -179,6 +203,7 @@ class SdpModel {
 
  private:
   void Touch(int vars_used);
+  AffineMatrix& LmiToAssign(int k);  // LMI k, checked
 
   int num_vars_ = 0;
   std::vector<AffineMatrix> lmis_;

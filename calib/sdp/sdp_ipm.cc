@@ -77,34 +77,38 @@ void Symmetrize(MatrixXd* A) {
 }
 }  // namespace
 
-void ConeProblem::AddBlock(MatrixXd h, std::vector<int> vars, std::vector<MatrixXd> coef) {
+void ConeBlock::Normalize(int m) {
   THROW_CHECK_EQ(vars.size(), coef.size());
-  ConeBlock b;
-  b.n = static_cast<int>(h.rows());
+  n = static_cast<int>(h.rows());
   Symmetrize(&h);
-  b.h = std::move(h);
-  b.vars = std::move(vars);
-  b.coef = std::move(coef);
   // Drop the zero matrices and merge repeated variables, in place.
   size_t out = 0;
-  for (size_t j = 0; j < b.vars.size(); ++j) {
-    THROW_CHECK(b.vars[j] >= 0 && b.vars[j] < m);
-    if (b.coef[j].cwiseAbs().maxCoeff() == 0.0) continue;
-    Symmetrize(&b.coef[j]);
-    const auto first = b.vars.begin(), last = b.vars.begin() + static_cast<std::ptrdiff_t>(out);
-    const auto it = std::find(first, last, b.vars[j]);
+  for (size_t j = 0; j < vars.size(); ++j) {
+    THROW_CHECK(vars[j] >= 0 && vars[j] < m);
+    if (coef[j].cwiseAbs().maxCoeff() == 0.0) continue;
+    Symmetrize(&coef[j]);
+    const auto first = vars.begin(), last = vars.begin() + static_cast<std::ptrdiff_t>(out);
+    const auto it = std::find(first, last, vars[j]);
     if (it != last) {
-      b.coef[it - first] += b.coef[j];
+      coef[it - first] += coef[j];
       continue;
     }
     if (out != j) {
-      b.vars[out] = b.vars[j];
-      b.coef[out] = std::move(b.coef[j]);
+      vars[out] = vars[j];
+      std::swap(coef[out], coef[j]);  // (keeps both storages)
     }
     ++out;
   }
-  b.vars.resize(out);
-  b.coef.resize(out);
+  vars.resize(out);
+  coef.resize(out);
+}
+
+void ConeProblem::AddBlock(MatrixXd h, std::vector<int> vars, std::vector<MatrixXd> coef) {
+  ConeBlock b;
+  b.h = std::move(h);
+  b.vars = std::move(vars);
+  b.coef = std::move(coef);
+  b.Normalize(m);
   blocks.push_back(std::move(b));
 }
 

@@ -25,6 +25,10 @@ struct ConeBlock {
   Eigen::MatrixXd h;
   std::vector<int> vars;
   std::vector<Eigen::MatrixXd> coef;
+  // With h, vars and coef filled in (vars in [0, m)): n set, h and coef
+  // symmetrised, zero coefficient matrices dropped and repeated variables
+  // merged, in place.
+  void Normalize(int m);
 };
 
 struct ConeProblem {

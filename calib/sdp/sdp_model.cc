@@ -116,9 +116,11 @@ const AffineExpr& AffineMatrix::operator()(int i, int j) const {
   return entries_[Index(i, j)];
 }
 
-void AffineMatrix::Set(int i, int j, AffineExpr e) {
+void AffineMatrix::Set(int i, int j, AffineExpr e) { Entry(i, j) = std::move(e); }
+
+AffineExpr& AffineMatrix::Entry(int i, int j) {
   THROW_CHECK(i >= 0 && i < n_ && j >= 0 && j < n_) << "index (" << i << ", " << j << ")";
-  entries_[Index(i, j)] = std::move(e);
+  return entries_[Index(i, j)];
 }
 
 int AffineMatrix::num_vars() const {
@@ -195,6 +197,11 @@ int SdpModel::AddLmi(AffineMatrix&& F) {
 
 int SdpModel::AddLmi(const Eigen::MatrixXd& F0, const std::vector<Eigen::MatrixXd>& F) {
   return AddLmi(AffineMatrix::FromCoefficients(F0, F));
+}
+
+AffineMatrix& SdpModel::LmiToAssign(int k) {
+  THROW_CHECK(k >= 0 && k < num_lmis()) << "LMI " << k << " of " << num_lmis();
+  return lmis_[k];
 }
 
 int SdpModel::AddLinearInequality(const AffineExpr& e) {

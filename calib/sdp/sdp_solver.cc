@@ -43,12 +43,13 @@ double NegativePart(const MatrixXd& S) {
   return std::max(0.0, -MinEigenvalue(S));
 }
 
-// F as a block of P: its constant and the coefficient matrices of the
-// variables it uses (found first, so that only those are allocated). `used`
-// is a work vector (any size).
-void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* used) {
+// F as block *b of a problem in m variables: its constant and the
+// coefficient matrices of the variables it uses (found first, so that only
+// those are stored), written into *b's storage (no allocation when *b held a
+// block of the same shape). `used` is a work vector (any size).
+void CompileBlock(const AffineMatrix& F, int m, std::vector<int>* used, ConeBlock* b) {
   const int n = F.rows();
-  const int nv = std::min(F.num_vars(), P->m);
+  const int nv = std::min(F.num_vars(), m);
   used->assign(nv, -1);
   // F is symmetric (one stored entry per pair (i, j)): the upper triangle.
   for (int j = 0; j < n; ++j) {
@@ -60,15 +61,18 @@ void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* use
       }
     }
   }
-  std::vector<int> vars;
-  vars.reserve(std::count(used->begin(), used->end(), 0));
+  std::vector<int>& vars = b->vars;
+  vars.clear();
   for (int v = 0; v < nv; ++v) {
     if ((*used)[v] < 0) continue;
     (*used)[v] = static_cast<int>(vars.size());
     vars.push_back(v);
   }
-  std::vector<MatrixXd> coef(vars.size(), MatrixXd::Zero(n, n));
-  MatrixXd h(n, n);
+  std::vector<MatrixXd>& coef = b->coef;
+  coef.resize(vars.size());
+  for (MatrixXd& C : coef) C.setZero(n, n);
+  MatrixXd& h = b->h;
+  h.resize(n, n);
   for (int j = 0; j < n; ++j) {
     for (int i = 0; i <= j; ++i) {
       const AffineExpr& e = F(i, j);
@@ -79,13 +83,7 @@ void AddAffineBlock(const AffineMatrix& F, ConeProblem* P, std::vector<int>* use
       }
     }
   }
-  P->AddBlock(std::move(h), std::move(vars), std::move(coef));
-}
-
-VectorXd ExprCoeffs(const AffineExpr& e, int m) {
-  VectorXd a = VectorXd::Zero(m);
-  a.head(e.num_vars()) = e.coeffs();
-  return a;
+  b->Normalize(m);
 }
 
 // The conic form of a model: where each caller constraint went.
@@ -97,6 +95,44 @@ struct Compiled {
   std::vector<int> lmi_block;  // block index, or -1 if 1x1 (then lmi_lp)
   std::vector<int> lmi_lp;
   std::vector<int> ineq_lp;
+  std::vector<int> used;  // CompileBlock's work vector
+};
+
+// Compile's output storage, kept per thread between solves (as the
+// interior-point method's: sdp_ipm.cc), so that compiling a model of the
+// same shape as the last one, e.g. the LM step SDPs (22) of one run,
+// allocates nothing: taken from the thread's pool on construction and given
+// back on destruction. A CompiledStorage constructed while another is alive
+// on the same thread starts empty. Kept whatever its size (O(size of the
+// model); ~0.5 MB for an SDP with 2016 2x2 blocks).
+class CompiledStorage {
+ public:
+  CompiledStorage() {
+    if (!InUse()) {
+      std::swap(C, Pool());
+      InUse() = owner_ = true;
+    }
+  }
+  ~CompiledStorage() {
+    if (owner_) {
+      std::swap(C, Pool());
+      InUse() = false;
+    }
+  }
+  CompiledStorage(const CompiledStorage&) = delete;
+  CompiledStorage& operator=(const CompiledStorage&) = delete;
+  Compiled C;
+
+ private:
+  static Compiled& Pool() {
+    thread_local Compiled pool;
+    return pool;
+  }
+  static bool& InUse() {
+    thread_local bool in_use = false;
+    return in_use;
+  }
+  bool owner_ = false;
 };
 
 }  // namespace
@@ -178,14 +214,15 @@ SdpModel LinearizeLogDet(const SdpModel& model) {
 
 namespace {
 
-Compiled Compile(const SdpModel& model) {
+// The conic form of model into *out, overwriting all of it and reusing its
+// storage.
+void Compile(const SdpModel& model, Compiled* out) {
   THROW_CHECK(!model.has_log_det());
-  Compiled C;
+  Compiled& C = *out;
   const int m = model.num_vars();
   ConeProblem& P = C.P;
   P.m = m;
-  P.c = VectorXd::Zero(m);
-  P.c.head(model.num_vars()) = model.objective_coeffs();
+  P.c = model.objective_coeffs();
   C.objective_constant = model.objective_constant();
   // The LP rows (1x1 LMIs, then the inequalities), allocated once.
   int num_lp = model.num_inequalities(), num_blocks = 0;
@@ -196,41 +233,44 @@ Compiled Compile(const SdpModel& model) {
       ++num_blocks;
     }
   }
-  P.A_lp = MatrixXd::Zero(num_lp, m);
+  P.A_lp.setZero(num_lp, m);
   P.h_lp.resize(num_lp);
-  P.blocks.reserve(num_blocks);
+  P.blocks.resize(num_blocks);
+  C.lmi_block.clear();
+  C.lmi_lp.clear();
+  C.ineq_lp.clear();
   C.lmi_block.reserve(model.num_lmis());
   C.lmi_lp.reserve(model.num_lmis());
   C.ineq_lp.reserve(model.num_inequalities());
-  int lp = 0;
+  int lp = 0, block = 0;
   auto lp_row = [&](const AffineExpr& e) {
     THROW_CHECK_LE(e.num_vars(), m);
     P.A_lp.row(lp).head(e.num_vars()) = e.coeffs().transpose();
     P.h_lp(lp) = e.constant();
     return lp++;
   };
-  std::vector<int> used;
   for (int k = 0; k < model.num_lmis(); ++k) {
     const AffineMatrix& F = model.lmi(k);
     if (F.rows() == 1) {
       C.lmi_block.push_back(-1);
       C.lmi_lp.push_back(lp_row(F(0, 0)));
     } else {
-      C.lmi_block.push_back(static_cast<int>(P.blocks.size()));
+      C.lmi_block.push_back(block);
       C.lmi_lp.push_back(-1);
-      AddAffineBlock(F, &P, &used);
+      CompileBlock(F, m, &C.used, &P.blocks[block++]);
     }
   }
   for (int l = 0; l < model.num_inequalities(); ++l) {
     C.ineq_lp.push_back(lp_row(model.inequality(l)));
   }
-  C.E = MatrixXd::Zero(model.num_equalities(), m);
-  C.f = VectorXd::Zero(model.num_equalities());
+  C.E.setZero(model.num_equalities(), m);
+  C.f.resize(model.num_equalities());
   for (int j = 0; j < model.num_equalities(); ++j) {
-    C.E.row(j) = ExprCoeffs(model.equality(j), m).transpose();
-    C.f(j) = model.equality(j).constant();
+    const AffineExpr& e = model.equality(j);
+    THROW_CHECK_LE(e.num_vars(), m);
+    C.E.row(j).head(e.num_vars()) = e.coeffs().transpose();
+    C.f(j) = e.constant();
   }
-  return C;
 }
 
 // A'z of the conic problem.
@@ -288,7 +328,9 @@ SdpResult SolveSdp(const SdpModel& model, const SdpOptions& options) {
     }
     return r;
   }
-  Compiled C = Compile(model);
+  CompiledStorage storage;
+  Compiled& C = storage.C;
+  Compile(model, &C);
   const ConeProblem& P0 = C.P;
   const int m0 = P0.m;
   const int p = static_cast<int>(C.E.rows());
