@@ -106,6 +106,61 @@ TEST(SolveSdp, MinMaxEigenvalue) {
   }
 }
 
+// A model whose LMI data is set in place between solves (AssignLmiEntry, as
+// the LM step SDPs (22) are) solves exactly as a model built afresh with the
+// same data, also with solves of other shapes in between (the per-thread
+// compiled storage is overwritten, whatever it held).
+TEST(SolveSdp, DataAssignedInPlaceSolvesAsAFreshModel) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> nd;
+  // min t_0 + t_1 - 2 x_0 - 2 x_1 s.t. [1 x_k; x_k t_k] >= 0 and two 2x2
+  // LMIs affine in x (x = (1, 1) without them).
+  auto build = [](const std::vector<Eigen::Vector3d>& d) {
+    SdpModel m(4);
+    for (int k = 0; k < 2; ++k) m.AddLmi(Mat2(1.0, AffineExpr::Var(k), AffineExpr::Var(2 + k)));
+    for (int l = 0; l < 2; ++l) {
+      AffineMatrix F(2);
+      for (int e = 0; e < 3; ++e) {
+        const auto& v = d[3 * l + e];
+        F.Set(e == 2 ? 1 : 0, e == 0 ? 0 : 1, AffineExpr::Dot(v.tail<2>(), 0, v(0)));
+      }
+      m.AddLmi(std::move(F));
+    }
+    m.SetObjective(AffineExpr::Var(2) + AffineExpr::Var(3) - 2.0 * AffineExpr::Var(0) -
+                   2.0 * AffineExpr::Var(1));
+    return m;
+  };
+  std::vector<Eigen::Vector3d> d(6, Eigen::Vector3d::Zero());
+  SdpModel assigned = build(d);
+  for (int trial = 0; trial < 10; ++trial) {
+    for (int l = 0; l < 2; ++l) {
+      for (int e = 0; e < 3; ++e) {
+        Eigen::Vector3d& v = d[3 * l + e];
+        v << (e == 1 ? 0.1 * nd(rng) : 0.5 + 0.5 * std::abs(nd(rng))), nd(rng), nd(rng);
+        assigned.AssignLmiEntry(2 + l, e == 2 ? 1 : 0, e == 0 ? 0 : 1, v(0), v.tail<2>());
+      }
+    }
+    const SdpModel fresh = build(d);
+    const SdpResult a = SolveSdp(assigned);
+    if (trial % 2 == 1) {  // a solve of another shape in between
+      SdpModel other(1);
+      other.AddLmi(-MatrixXd::Identity(3, 3), {MatrixXd::Identity(3, 3)});
+      other.SetObjective(VectorXd::Ones(1));
+      ExpectOptimal(other, SolveSdp(other), 1.0);
+    }
+    const SdpResult f = SolveSdp(fresh);
+    ASSERT_EQ(a.status, SdpStatus::kSolved) << a.message;
+    ASSERT_EQ(f.status, a.status);
+    EXPECT_EQ(a.iterations, f.iterations);
+    EXPECT_EQ(a.x, f.x);
+    ASSERT_EQ(a.lmi_duals.size(), f.lmi_duals.size());
+    for (size_t k = 0; k < a.lmi_duals.size(); ++k) EXPECT_EQ(a.lmi_duals[k], f.lmi_duals[k]);
+    ExpectOptimal(assigned, a, f.objective);
+  }
+  EXPECT_ANY_THROW(assigned.AssignLmiEntry(4, 0, 0, 1.0, Eigen::Vector2d::Zero()));
+  EXPECT_ANY_THROW(assigned.AssignLmiEntry(2, 2, 0, 1.0, Eigen::Vector2d::Zero()));
+}
+
 TEST(SolveSdp, LovaszThetaOfPentagon) {
   // theta(C5) = sqrt(5) = min lambda_max(J + sum_{ij in E} y_ij (E_ij + E_ji)).
   const int n = 5;
