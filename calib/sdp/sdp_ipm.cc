@@ -817,6 +817,25 @@ void Ipm<BMat, BVec>::ComputeResiduals() {
   rt_ = kappa_ + c_.dot(x_) + hz;
 }
 
+// R'R y = v in place (R upper triangular m x m, column-major, rd its
+// diagonal's reciprocals): forward substitution with R', back substitution
+// with R. kM > 0: m == kM at compile time (the loops unroll); 0: any m.
+template <int kM>
+void SubstituteUpper(const double* R, const double* rd, int m_dynamic, double* y) {
+  const int m = kM > 0 ? kM : m_dynamic;
+  for (int i = 0; i < m; ++i) {
+    double t = y[i];
+    const double* col = R + static_cast<size_t>(i) * m;  // R(0..i, i)
+    for (int k = 0; k < i; ++k) t -= col[k] * y[k];
+    y[i] = t * rd[i];
+  }
+  for (int i = m - 1; i >= 0; --i) {
+    double t = y[i];
+    for (int k = i + 1; k < m; ++k) t -= R[static_cast<size_t>(k) * m + i] * y[k];
+    y[i] = t * rd[i];
+  }
+}
+
 template <typename BMat, typename BVec>
 bool Ipm<BMat, BVec>::FactorSchur() {
   // The Schur complement M = A~'A~ of the scaled constraint matrices,
@@ -940,14 +959,14 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   return true;
 }
 
-template <typename BMat, typename BVec>
-bool Ipm<BMat, BVec>::CholeskyUpper(double reg) {
-  // Column by column: R(0..j, j) from R(0..j-1, 0..j-1) and M(j, 0..j), each
-  // entry a dot of two contiguous column pieces of R.
-  R_.resize(m_, m_);
-  const int m = m_;
-  double* R = R_.data();
-  const double* M = M_.data();
+// R'R = M + reg I (M m x m, its lower triangle read; R upper triangular,
+// column-major) column by column: R(0..j, j) from R(0..j-1, 0..j-1) and
+// M(j, 0..j), each entry a dot of two contiguous column pieces of R. kM > 0:
+// m == kM at compile time (the loops unroll; the same operations in the same
+// order); 0: any m. Returns false if a pivot is not positive.
+template <int kM>
+bool CholeskyUpperLoop(const double* M, double reg, int m_dynamic, double* R) {
+  const int m = kM > 0 ? kM : m_dynamic;
   for (int j = 0; j < m; ++j) {
     double* rj = R + static_cast<size_t>(j) * m;
     for (int i = 0; i < j; ++i) {
@@ -962,6 +981,23 @@ bool Ipm<BMat, BVec>::CholeskyUpper(double reg) {
     rj[j] = std::sqrt(d);
   }
   return true;
+}
+
+template <typename BMat, typename BVec>
+bool Ipm<BMat, BVec>::CholeskyUpper(double reg) {
+  R_.resize(m_, m_);
+  const double* M = M_.data();
+  double* R = R_.data();
+  switch (m_) {
+    case 2: return CholeskyUpperLoop<2>(M, reg, m_, R);
+    case 3: return CholeskyUpperLoop<3>(M, reg, m_, R);
+    case 4: return CholeskyUpperLoop<4>(M, reg, m_, R);
+    case 5: return CholeskyUpperLoop<5>(M, reg, m_, R);
+    case 6: return CholeskyUpperLoop<6>(M, reg, m_, R);
+    case 7: return CholeskyUpperLoop<7>(M, reg, m_, R);
+    case 8: return CholeskyUpperLoop<8>(M, reg, m_, R);
+    default: return CholeskyUpperLoop<0>(M, reg, m_, R);
+  }
 }
 
 template <typename BMat, typename BVec>
@@ -980,17 +1016,18 @@ void Ipm<BMat, BVec>::SolveSchur(const VectorXd& b, VectorXd* x) {
     double* y = v->data();
     const double* R = R_.data();
     const double* rd = Rinv_diag_.data();
-    const int m = m_;
-    for (int i = 0; i < m; ++i) {
-      double t = y[i];
-      const double* col = R + static_cast<size_t>(i) * m;  // R(0..i, i)
-      for (int k = 0; k < i; ++k) t -= col[k] * y[k];
-      y[i] = t * rd[i];
-    }
-    for (int i = m - 1; i >= 0; --i) {
-      double t = y[i];
-      for (int k = i + 1; k < m; ++k) t -= R[static_cast<size_t>(k) * m + i] * y[k];
-      y[i] = t * rd[i];
+    // At a compile-time size (the papers' problems have a few variables:
+    // the LM step SDP (22) 6) the loops unroll completely; the operations
+    // and their order are the same for every size.
+    switch (m_) {
+      case 2: SubstituteUpper<2>(R, rd, m_, y); break;
+      case 3: SubstituteUpper<3>(R, rd, m_, y); break;
+      case 4: SubstituteUpper<4>(R, rd, m_, y); break;
+      case 5: SubstituteUpper<5>(R, rd, m_, y); break;
+      case 6: SubstituteUpper<6>(R, rd, m_, y); break;
+      case 7: SubstituteUpper<7>(R, rd, m_, y); break;
+      case 8: SubstituteUpper<8>(R, rd, m_, y); break;
+      default: SubstituteUpper<0>(R, rd, m_, y); break;
     }
   };
   *x = b;
