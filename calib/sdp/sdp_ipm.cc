@@ -350,6 +350,72 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   return true;
 }
 
+// NtScalingT's 2x2 path (the closed-form Cholesky factors, then NtScaling2)
+// for kLanes blocks at once: lane l of every array below is block l, and
+// each lane goes through exactly NtScaling2's operations in the same order
+// (the branches of SymmetricEigen2 and of the eigenvalue order become
+// lane-wise selects), so its results are bit for bit NtScalingT's. The
+// square roots and divisions, most of the scaling update's time, run as
+// packet operations (Eigen's packet math: SSE2 / NEON) over independent
+// lanes, so that the long chain of dependent square roots and divisions of
+// one block no longer sets the pace. Blocks 0 .. lanes - 1 are used (the
+// others are identities); ok[l] false: block l needs NtScalingT itself (a
+// Cholesky factor failed, or P'P is too ill-conditioned for NtScaling2 and
+// NtScalingT takes its Jacobi SVD path), and its outputs are not set.
+template <int kLanes>
+void NtScaling2Lanes(const Eigen::Matrix2d* S, const Eigen::Matrix2d* Z, int lanes,
+                     Eigen::Matrix2d* rt, Eigen::Matrix2d* Qt, Eigen::Vector2d* lam, bool* ok) {
+  using A = Eigen::Array<double, kLanes, 1>;
+  auto gather = [&](const Eigen::Matrix2d* M, int i, int j) {
+    A v = A::Constant(i == j ? 1.0 : 0.0);
+    for (int l = 0; l < lanes; ++l) v(l) = M[l](i, j);
+    return v;
+  };
+  // The Cholesky factors (NtScalingT's chol).
+  const A s00 = gather(S, 0, 0), s10 = gather(S, 1, 0), s11 = gather(S, 1, 1);
+  const A z00 = gather(Z, 0, 0), z10 = gather(Z, 1, 0), z11 = gather(Z, 1, 1);
+  const A a0 = s00.sqrt(), a1 = s10 / a0, ds = s11 - a1 * a1, a2 = ds.sqrt();
+  const A b0 = z00.sqrt(), b1 = z10 / b0, dz = z11 - b1 * b1, b2 = dz.sqrt();
+  // NtScaling2.
+  const A P00 = b0 * a0 + b1 * a1, P01 = b1 * a2, P10 = b2 * a1, P11 = b2 * a2;
+  const A q00 = P00 * P00 + P10 * P10, q01 = P00 * P01 + P10 * P11, q11 = P01 * P01 + P11 * P11;
+  // SymmetricEigen2 of P'P = [q00 q01; q01 q11].
+  const A ea = q00, eb = 0.5 * (q01 + q01), ec = q11;
+  const A tau = (ec - ea) / (2.0 * eb);
+  const A at = tau.abs();
+  const A sgn = (tau >= 0.0).select(A::Constant(1.0), A::Constant(-1.0));
+  const A root = (at < 1e150).select((1.0 + at * at).sqrt(), at);
+  const A t = sgn / (at + root);
+  const A cs_r = 1.0 / (1.0 + t * t).sqrt();
+  const A sn_r = t * cs_r;
+  const A l0_r = ea - t * eb, l1_r = ec + t * eb;
+  const auto rotated = (eb != 0.0);
+  const A cs = rotated.select(cs_r, A::Constant(1.0)), sn = rotated.select(sn_r, A::Zero());
+  const A l0 = rotated.select(l0_r, ea), l1 = rotated.select(l1_r, ec);
+  const auto in_order = (l0 <= l1);
+  const A e0 = in_order.select(l0, l1), e1 = in_order.select(l1, l0);
+  const A V00 = in_order.select(cs, sn), V01 = in_order.select(sn, cs);
+  const A V10 = in_order.select(-sn, cs), V11 = in_order.select(cs, -sn);
+  const A L0 = e0.sqrt(), L1 = e1.sqrt();
+  const A i0 = 1.0 / L0.sqrt(), i1 = 1.0 / L1.sqrt();
+  const A il0 = i0 * i0, il1 = i1 * i1;
+  const A U00 = (P00 * V00 + P01 * V10) * il0, U01 = (P00 * V01 + P01 * V11) * il1;
+  const A U10 = (P10 * V00 + P11 * V10) * il0, U11 = (P10 * V01 + P11 * V11) * il1;
+  const A r00 = a0 * V00 * i0, r10 = (a1 * V00 + a2 * V10) * i0;
+  const A r01 = a0 * V01 * i1, r11 = (a1 * V01 + a2 * V11) * i1;
+  const A Q00 = i0 * U00 * b0, Q01 = i0 * (U00 * b1 + U10 * b2);
+  const A Q10 = i1 * U01 * b0, Q11 = i1 * (U01 * b1 + U11 * b2);
+  for (int l = 0; l < lanes; ++l) {
+    // NtScalingT's and NtScaling2's tests.
+    ok[l] = s00(l) > 0 && ds(l) > 0 && z00(l) > 0 && dz(l) > 0 && e0(l) > 1e-6 * e1(l) &&
+            std::isfinite(e1(l));
+    if (!ok[l]) continue;
+    lam[l] << L0(l), L1(l);
+    rt[l] << r00(l), r01(l), r10(l), r11(l);
+    Qt[l] << Q00(l), Q01(l), Q10(l), Q11(l);
+  }
+}
+
 // Fixed-size block kernels: the per-block congruences of every iteration on
 // Eigen::Map<Matrix<N, N>> views of the blocks' (contiguous, leading
 // dimension n) storage, N = 2..8, else dynamic. Dispatch by block size.
@@ -1569,12 +1635,26 @@ ConeSolution Ipm<BMat, BVec>::Run() {
         BlockState& st = B_[k];
         scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &st.r_new, &st.Q_new, &st.lam_new);
       }
-      for (int p = 0; p < W_.k && scaled; ++p) {
-        Eigen::Matrix2d S = alpha * Unsvec(W_.ds.data() + 3 * p);
-        Eigen::Matrix2d Z = alpha * Unsvec(W_.dz.data() + 3 * p);
-        S.diagonal() += W_.lam[p];
-        Z.diagonal() += W_.lam[p];
-        scaled = NtScalingT(S, Z, &W_.r_new[p], &W_.Q_new[p], &W_.lam_new[p]);
+      // The batch kLanes blocks at a time (NtScaling2Lanes), each block
+      // that needs it through NtScalingT: the same results as NtScalingT
+      // block by block.
+      constexpr int kLanes = 4;
+      for (int p = 0; p < W_.k && scaled; p += kLanes) {
+        const int lanes = std::min(kLanes, W_.k - p);
+        Eigen::Matrix2d S[kLanes], Z[kLanes];
+        for (int l = 0; l < lanes; ++l) {
+          S[l] = alpha * Unsvec(W_.ds.data() + 3 * (p + l));
+          Z[l] = alpha * Unsvec(W_.dz.data() + 3 * (p + l));
+          S[l].diagonal() += W_.lam[p + l];
+          Z[l].diagonal() += W_.lam[p + l];
+        }
+        bool ok[kLanes];
+        NtScaling2Lanes<kLanes>(S, Z, lanes, &W_.r_new[p], &W_.Q_new[p], &W_.lam_new[p], ok);
+        for (int l = 0; l < lanes && scaled; ++l) {
+          if (!ok[l]) {
+            scaled = NtScalingT(S[l], Z[l], &W_.r_new[p + l], &W_.Q_new[p + l], &W_.lam_new[p + l]);
+          }
+        }
       }
       if (scaled) break;
     }
