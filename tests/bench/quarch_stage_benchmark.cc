@@ -9,7 +9,14 @@
 // seeded instances of the paper's synthetic protocol
 // (tests/bench/synthetic_projective_instance.h, as quarch_benchmark), all
 // solvers single-threaded, in alternating order per instance (bundled first,
-// then the references; reversed on odd trials).
+// then the references; reversed on odd trials), each instance first
+// calibrated once untimed (--warmup 1, the default): the instance's
+// generation (a projective bundle adjustment, Ceres) leaves its freed memory
+// in the allocator's fast bins, which the next large allocation consolidates
+// (glibc's malloc_consolidate: ~90 us measured at 4 views, a fifth of a
+// bundled 4-view stage), and leaves the caches cold; without the warm-up run
+// whichever solver ran first paid for that, the bundled one on even trials.
+// --warmup 0 measures as before (each instance's first run cold).
 //
 // Prints per view count: per-stage medians (wall seconds) for each solver,
 // the median whole-stage wall and process CPU time, and the median
@@ -30,7 +37,7 @@
 //
 //   OPENBLAS_NUM_THREADS=1 build/bin/quarch_stage_benchmark
 //       [--views 4,8,16,32,64] [--trials 10] [--noise 1] [--seed 1]
-//       [--reference sdpa|dsdp|both]
+//       [--reference sdpa|dsdp|both] [--warmup 1]
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -113,6 +120,7 @@ int Run(int argc, char** argv) {
   int trials = 10;
   double sigma = 1.0;
   uint64_t seed = 1;
+  bool warmup = true;
 #ifdef QUARCH_HAVE_DSDP
   std::string reference = "both";
 #else
@@ -131,6 +139,12 @@ int Run(int argc, char** argv) {
       seed = std::stoull(v);
     } else if (k == "--reference") {
       reference = v;
+    } else if (k == "--warmup") {
+      if (v != "0" && v != "1") {
+        std::fprintf(stderr, "--warmup must be 0 or 1 (got %s)\n", v.c_str());
+        return 1;
+      }
+      warmup = v == "1";
     } else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -157,13 +171,15 @@ int Run(int argc, char** argv) {
   std::string names;
   for (const Reference& r : refs) names += (names.empty() ? "" : ", ") + r.name;
   std::printf("QUARCH*M whole stage, bundled SDP solver vs %s swapped in; noise %.2f px, "
-              "%d trials per row\n",
-              names.c_str(), sigma, trials);
+              "%d trials per row, %s\n",
+              names.c_str(), sigma, trials,
+              warmup ? "each instance calibrated once untimed first" : "no warm-up run");
   std::printf("%-7s %5s %4s %9s %9s %9s %9s %9s %9s %6s %8s %8s %8s %8s %8s %10s\n", "solver",
               "views", "n", "sign_s", "plane_s", "affine_s", "metric_s", "total_s", "cpu_s", "SDPs",
               "speedup", "cpu_spd", "sdp_spd", "success", "agree", "max_dK");
   std::ostringstream json;
-  json << "{\"noise\": " << sigma << ", \"trials\": " << trials << ", \"references\": [";
+  json << "{\"noise\": " << sigma << ", \"trials\": " << trials
+       << ", \"warmup\": " << (warmup ? 1 : 0) << ", \"references\": [";
   for (size_t k = 0; k < refs.size(); ++k) json << (k ? ", " : "") << "\"" << refs[k].name << "\"";
   json << "], \"rows\": [";
   std::vector<double> overall_max_dk(refs.size(), 0.0);
@@ -178,6 +194,7 @@ int Run(int argc, char** argv) {
       ++n;
       SelfCalibrationOptions o;
       o.method = SelfCalibrationMethod::kQuarchStarM;
+      if (warmup) (void)SelfCalibrate(inst.rec, o);  // untimed (see the top)
       // Order: bundled, then the references (reversed on odd trials).
       SelfCalibrationResult a;
       std::vector<SelfCalibrationResult> b(refs.size());
