@@ -525,10 +525,18 @@ class Ipm {
   bool CholeskyUpper(double reg);
   // *x = M^-1 b (x must not alias b).
   void SolveSchur(const VectorXd& b, VectorXd* x);
+  // The same for two right-hand sides at once (*x1 = M^-1 b1, *x2 = M^-1 b2):
+  // every operation on each is SolveSchur's, in the same order; the two
+  // substitution chains are interleaved so that their latencies overlap.
+  void SolveSchur2(const VectorXd& b1, const VectorXd& b2, VectorXd* x1, VectorXd* x2);
   // Solves the Newton system with the given complementarity right-hand sides
   // (stored in BlockState::dcomp / dcomp_lp_) and eta; fills ds, dz (scaled),
-  // dx_, dtau_, dkappa_.
+  // dx_, dtau_, dkappa_. In two halves (SolveNewton is BuildNewtonRhs, the
+  // Schur solve of rhs_ into x1_, FinishNewton), so that the predictor's
+  // Schur solve can share SolveSchur2 with x2's.
   void SolveNewton(double eta, double dkappa_rhs);
+  void BuildNewtonRhs(double eta);
+  void FinishNewton(double eta, double dkappa_rhs);
   // min(bound, the largest step that keeps the iterate in the cone).
   double StepLength(double bound) const;
   // (*z)[k] = Z_k / divisor for every block k (in ConeProblem order).
@@ -587,7 +595,7 @@ class Ipm {
   auto WorkStorage() {
     return std::tie(c_, Alp_, hlp_, W_, x_, sl_, zl_, rl_, laml_, rzl_, Atl_, htl_, dsl_, dzl_,
                     dsla_, dzla_, dcomp_lp_, rx_, S_, qr_, R_, Rinv_diag_, M_, x2_, z2_,
-                    z2l_, dx_, schur_ax_, schur_r_, rhs_, x1_, ul_, z1l_);
+                    z2l_, dx_, schur_ax_, schur_r_, schur_r2_, rhs_, rhs2_, x1_, ul_, z1l_);
   }
   void SwapWorkStorage() {
     using Refs = decltype(WorkStorage());
@@ -631,7 +639,7 @@ class Ipm {
   VectorXd z2l_;
   VectorXd dx_;
   // Work vectors of SolveSchur / SolveNewton (kept to avoid reallocation).
-  VectorXd schur_ax_, schur_r_, rhs_, x1_, ul_, z1l_;
+  VectorXd schur_ax_, schur_r_, schur_r2_, rhs_, rhs2_, x1_, ul_, z1l_;
   double dtau_ = 0.0, dkappa_ = 0.0;
 };
 
@@ -686,6 +694,57 @@ void SubstituteUpper(const double* R, const double* rd, int m_dynamic, double* y
     double t = y[i];
     for (int k = i + 1; k < m; ++k) t -= R[static_cast<size_t>(k) * m + i] * y[k];
     y[i] = t * rd[i];
+  }
+}
+
+// SubstituteUpper for two vectors at once: each goes through exactly
+// SubstituteUpper's operations in the same order; the two chains of
+// dependent operations are interleaved, so that their latencies overlap.
+template <int kM>
+void SubstituteUpper2(const double* R, const double* rd, int m_dynamic, double* y1, double* y2) {
+  const int m = kM > 0 ? kM : m_dynamic;
+  for (int i = 0; i < m; ++i) {
+    double t1 = y1[i], t2 = y2[i];
+    const double* col = R + static_cast<size_t>(i) * m;  // R(0..i, i)
+    for (int k = 0; k < i; ++k) {
+      t1 -= col[k] * y1[k];
+      t2 -= col[k] * y2[k];
+    }
+    y1[i] = t1 * rd[i];
+    y2[i] = t2 * rd[i];
+  }
+  for (int i = m - 1; i >= 0; --i) {
+    double t1 = y1[i], t2 = y2[i];
+    for (int k = i + 1; k < m; ++k) {
+      const double r = R[static_cast<size_t>(k) * m + i];
+      t1 -= r * y1[k];
+      t2 -= r * y2[k];
+    }
+    y1[i] = t1 * rd[i];
+    y2[i] = t2 * rd[i];
+  }
+}
+
+// SubstituteUpper(2) at the compile-time size m (2..8) or any (0).
+inline void SubstituteUpperAnySize(const double* R, const double* rd, int m, double* y1,
+                                   double* y2) {
+  auto run = [&](auto kc) {
+    constexpr int kM = decltype(kc)::value;
+    if (y2 == nullptr) {
+      SubstituteUpper<kM>(R, rd, m, y1);
+    } else {
+      SubstituteUpper2<kM>(R, rd, m, y1, y2);
+    }
+  };
+  switch (m) {
+    case 2: run(std::integral_constant<int, 2>()); break;
+    case 3: run(std::integral_constant<int, 3>()); break;
+    case 4: run(std::integral_constant<int, 4>()); break;
+    case 5: run(std::integral_constant<int, 5>()); break;
+    case 6: run(std::integral_constant<int, 6>()); break;
+    case 7: run(std::integral_constant<int, 7>()); break;
+    case 8: run(std::integral_constant<int, 8>()); break;
+    default: run(std::integral_constant<int, 0>()); break;
   }
 }
 
@@ -865,23 +924,10 @@ void Ipm<BMat, BVec>::SolveSchur(const VectorXd& b, VectorXd* x) {
   // The diagonal's reciprocals are precomputed (FactorSchur): with a
   // division per row the substitutions, a chain of long-latency divisions,
   // were ~14 % of a 4-view LM step SDP's profile.
+  // (At a compile-time size the loops unroll completely; the operations and
+  // their order are the same for every size.)
   auto solve = [&](VectorXd* v) {
-    double* y = v->data();
-    const double* R = R_.data();
-    const double* rd = Rinv_diag_.data();
-    // At a compile-time size (the papers' problems have a few variables:
-    // the LM step SDP (22) 6) the loops unroll completely; the operations
-    // and their order are the same for every size.
-    switch (m_) {
-      case 2: SubstituteUpper<2>(R, rd, m_, y); break;
-      case 3: SubstituteUpper<3>(R, rd, m_, y); break;
-      case 4: SubstituteUpper<4>(R, rd, m_, y); break;
-      case 5: SubstituteUpper<5>(R, rd, m_, y); break;
-      case 6: SubstituteUpper<6>(R, rd, m_, y); break;
-      case 7: SubstituteUpper<7>(R, rd, m_, y); break;
-      case 8: SubstituteUpper<8>(R, rd, m_, y); break;
-      default: SubstituteUpper<0>(R, rd, m_, y); break;
-    }
+    SubstituteUpperAnySize(R_.data(), Rinv_diag_.data(), m_, v->data(), nullptr);
   };
   *x = b;
   solve(x);
@@ -902,7 +948,46 @@ void Ipm<BMat, BVec>::SolveSchur(const VectorXd& b, VectorXd* x) {
 }
 
 template <typename BMat, typename BVec>
+void Ipm<BMat, BVec>::SolveSchur2(const VectorXd& b1, const VectorXd& b2, VectorXd* x1,
+                                  VectorXd* x2) {
+  if (m_ == 0) {
+    x1->resize(0);
+    x2->resize(0);
+    return;
+  }
+  // SolveSchur's steps for both (see there).
+  auto solve2 = [&](VectorXd* v1, VectorXd* v2) {
+    SubstituteUpperAnySize(R_.data(), Rinv_diag_.data(), m_, v1->data(), v2->data());
+  };
+  *x1 = b1;
+  *x2 = b2;
+  solve2(x1, x2);
+  schur_r_ = b1;
+  schur_r2_ = b2;
+  if (use_qr_) {
+    const auto A = S_.topRows(rows_);
+    schur_ax_.noalias() = A * *x1;
+    schur_r_.noalias() -= A.transpose() * schur_ax_;
+    schur_ax_.noalias() = A * *x2;
+    schur_r2_.noalias() -= A.transpose() * schur_ax_;
+  } else {
+    schur_r_.noalias() -= M_.template selfadjointView<Eigen::Lower>() * *x1;
+    schur_r2_.noalias() -= M_.template selfadjointView<Eigen::Lower>() * *x2;
+  }
+  solve2(&schur_r_, &schur_r2_);
+  *x1 += schur_r_;
+  *x2 += schur_r2_;
+}
+
+template <typename BMat, typename BVec>
 void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
+  BuildNewtonRhs(eta);
+  SolveSchur(rhs_, &x1_);
+  FinishNewton(eta, dkappa_rhs);
+}
+
+template <typename BMat, typename BVec>
+void Ipm<BMat, BVec>::BuildNewtonRhs(double eta) {
   // u = lam \ dcomp; right-hand side of the Schur system.
   VectorXd& rhs = rhs_;
   rhs = eta * rx_;
@@ -938,7 +1023,12 @@ void Ipm<BMat, BVec>::SolveNewton(double eta, double dkappa_rhs) {
     z1l = ul + eta * rzl_.cwiseQuotient(rl_);
     rhs.noalias() += Atl_.transpose() * z1l;
   }
-  SolveSchur(rhs, &x1_);
+}
+
+template <typename BMat, typename BVec>
+void Ipm<BMat, BVec>::FinishNewton(double eta, double dkappa_rhs) {
+  VectorXd& ul = ul_;
+  VectorXd& z1l = z1l_;
   const VectorXd& x1 = x1_;
   double t1 = c_.dot(x1);
   for (size_t k = 0; k < B_.size(); ++k) {
@@ -1309,7 +1399,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       return finish(SdpStatus::kNumericalError, "Schur complement factorisation failed", it);
     }
     {
-      VectorXd& rhs2 = rhs_;
+      VectorXd& rhs2 = rhs2_;
       rhs2 = -c_;
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = *B_[k].blk;
@@ -1323,7 +1413,20 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       }
       if (W_.k > 0) AddAtv(W_.At, W_.cols, W_.ht, -1.0, &rhs2);
       if (nl > 0) rhs2.noalias() -= Atl_.transpose() * htl_;
-      SolveSchur(rhs2, &x2_);
+      // The predictor's (affine scaling) right-hand side, so that its Schur
+      // solve runs with x2's (SolveSchur2; nothing below reads what it writes).
+      for (BlockState& st : B_) {
+        st.dcomp.setZero(st.n, st.n);
+        st.dcomp.diagonal() = -st.lam.cwiseAbs2();
+      }
+      for (int p = 0; p < W_.k; ++p) {
+        W_.dcomp(3 * p) = -W_.lam[p](0) * W_.lam[p](0);
+        W_.dcomp(3 * p + 1) = 0.0;
+        W_.dcomp(3 * p + 2) = -W_.lam[p](1) * W_.lam[p](1);
+      }
+      dcomp_lp_ = -laml_.cwiseAbs2();
+      BuildNewtonRhs(1.0);
+      SolveSchur2(rhs2, rhs_, &x2_, &x1_);
       t2_ = c_.dot(x2_);
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = *B_[k].blk;
@@ -1349,18 +1452,9 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     }
     const double mu = (sz + tau_ * kappa_) / (nu + 1);
 
-    // Predictor (affine scaling).
-    for (BlockState& st : B_) {
-      st.dcomp.setZero(st.n, st.n);
-      st.dcomp.diagonal() = -st.lam.cwiseAbs2();
-    }
-    for (int p = 0; p < W_.k; ++p) {
-      W_.dcomp(3 * p) = -W_.lam[p](0) * W_.lam[p](0);
-      W_.dcomp(3 * p + 1) = 0.0;
-      W_.dcomp(3 * p + 2) = -W_.lam[p](1) * W_.lam[p](1);
-    }
-    dcomp_lp_ = -laml_.cwiseAbs2();
-    SolveNewton(1.0, -tau_ * kappa_);
+    // Predictor (affine scaling): its right-hand side and Schur solve are
+    // done (above, with x2's).
+    FinishNewton(1.0, -tau_ * kappa_);
     const double alpha_a = StepLength(1.0);
     const double sigma = std::pow(std::max(0.0, 1.0 - alpha_a), 3);
     const double eta = 1.0 - sigma;
