@@ -525,10 +525,11 @@ class Ipm {
   bool CholeskyUpper(double reg);
   // *x = M^-1 b (x must not alias b).
   void SolveSchur(const VectorXd& b, VectorXd* x);
-  // The same for two right-hand sides at once (*x1 = M^-1 b1, *x2 = M^-1 b2):
-  // every operation on each is SolveSchur's, in the same order; the two
-  // substitution chains are interleaved so that their latencies overlap.
-  void SolveSchur2(const VectorXd& b1, const VectorXd& b2, VectorXd* x1, VectorXd* x2);
+  // The same for two right-hand sides at once (*x1 = M^-1 b1, *x2 = M^-1 *b2;
+  // b2 and x2 null: b1 alone, as SolveSchur): every operation on each is the
+  // same, in the same order; the two substitution chains are interleaved so
+  // that their latencies overlap.
+  void SolveSchur2(const VectorXd& b1, const VectorXd* b2, VectorXd* x1, VectorXd* x2);
   // Solves the Newton system with the given complementarity right-hand sides
   // (stored in BlockState::dcomp / dcomp_lp_) and eta; fills ds, dz (scaled),
   // dx_, dtau_, dkappa_. In two halves (SolveNewton is BuildNewtonRhs, the
@@ -678,74 +679,49 @@ void Ipm<BMat, BVec>::ComputeResiduals() {
   rt_ = kappa_ + c_.dot(x_) + hz;
 }
 
-// R'R y = v in place (R upper triangular m x m, column-major, rd its
-// diagonal's reciprocals): forward substitution with R', back substitution
-// with R. kM > 0: m == kM at compile time (the loops unroll); 0: any m.
-template <int kM>
-void SubstituteUpper(const double* R, const double* rd, int m_dynamic, double* y) {
-  const int m = kM > 0 ? kM : m_dynamic;
-  for (int i = 0; i < m; ++i) {
-    double t = y[i];
-    const double* col = R + static_cast<size_t>(i) * m;  // R(0..i, i)
-    for (int k = 0; k < i; ++k) t -= col[k] * y[k];
-    y[i] = t * rd[i];
-  }
-  for (int i = m - 1; i >= 0; --i) {
-    double t = y[i];
-    for (int k = i + 1; k < m; ++k) t -= R[static_cast<size_t>(k) * m + i] * y[k];
-    y[i] = t * rd[i];
-  }
-}
-
-// SubstituteUpper for two vectors at once: each goes through exactly
-// SubstituteUpper's operations in the same order; the two chains of
+// R'R y = v in place for each of the kV vectors y[v] (R upper triangular
+// m x m, column-major, rd its diagonal's reciprocals): forward substitution
+// with R', back substitution with R. Every vector goes through the same
+// operations in the same order whatever kV; with kV = 2 their two chains of
 // dependent operations are interleaved, so that their latencies overlap.
-template <int kM>
-void SubstituteUpper2(const double* R, const double* rd, int m_dynamic, double* y1, double* y2) {
+// kM > 0: m == kM at compile time (the loops unroll); otherwise (Eigen::Dynamic)
+// any m.
+template <int kM, int kV>
+void SubstituteUpper(const double* R, const double* rd, int m_dynamic, double* const (&y)[kV]) {
   const int m = kM > 0 ? kM : m_dynamic;
+  double t[kV];
   for (int i = 0; i < m; ++i) {
-    double t1 = y1[i], t2 = y2[i];
+    for (int v = 0; v < kV; ++v) t[v] = y[v][i];
     const double* col = R + static_cast<size_t>(i) * m;  // R(0..i, i)
     for (int k = 0; k < i; ++k) {
-      t1 -= col[k] * y1[k];
-      t2 -= col[k] * y2[k];
+      for (int v = 0; v < kV; ++v) t[v] -= col[k] * y[v][k];
     }
-    y1[i] = t1 * rd[i];
-    y2[i] = t2 * rd[i];
+    for (int v = 0; v < kV; ++v) y[v][i] = t[v] * rd[i];
   }
   for (int i = m - 1; i >= 0; --i) {
-    double t1 = y1[i], t2 = y2[i];
+    for (int v = 0; v < kV; ++v) t[v] = y[v][i];
     for (int k = i + 1; k < m; ++k) {
       const double r = R[static_cast<size_t>(k) * m + i];
-      t1 -= r * y1[k];
-      t2 -= r * y2[k];
+      for (int v = 0; v < kV; ++v) t[v] -= r * y[v][k];
     }
-    y1[i] = t1 * rd[i];
-    y2[i] = t2 * rd[i];
+    for (int v = 0; v < kV; ++v) y[v][i] = t[v] * rd[i];
   }
 }
 
-// SubstituteUpper(2) at the compile-time size m (2..8) or any (0).
+// SubstituteUpper at the compile-time size m (2..8, DispatchSize) or any,
+// for y1 alone (y2 == nullptr) or for y1 and y2.
 inline void SubstituteUpperAnySize(const double* R, const double* rd, int m, double* y1,
                                    double* y2) {
-  auto run = [&](auto kc) {
+  DispatchSize(m, [&](auto kc) {
     constexpr int kM = decltype(kc)::value;
     if (y2 == nullptr) {
-      SubstituteUpper<kM>(R, rd, m, y1);
+      double* const y[1] = {y1};
+      SubstituteUpper<kM, 1>(R, rd, m, y);
     } else {
-      SubstituteUpper2<kM>(R, rd, m, y1, y2);
+      double* const y[2] = {y1, y2};
+      SubstituteUpper<kM, 2>(R, rd, m, y);
     }
-  };
-  switch (m) {
-    case 2: run(std::integral_constant<int, 2>()); break;
-    case 3: run(std::integral_constant<int, 3>()); break;
-    case 4: run(std::integral_constant<int, 4>()); break;
-    case 5: run(std::integral_constant<int, 5>()); break;
-    case 6: run(std::integral_constant<int, 6>()); break;
-    case 7: run(std::integral_constant<int, 7>()); break;
-    case 8: run(std::integral_constant<int, 8>()); break;
-    default: run(std::integral_constant<int, 0>()); break;
-  }
+  });
 }
 
 template <typename BMat, typename BVec>
@@ -875,7 +851,8 @@ bool Ipm<BMat, BVec>::FactorSchur() {
 // column-major) column by column: R(0..j, j) from R(0..j-1, 0..j-1) and
 // M(j, 0..j), each entry a dot of two contiguous column pieces of R. kM > 0:
 // m == kM at compile time (the loops unroll; the same operations in the same
-// order); 0: any m. Returns false if a pivot is not positive.
+// order); otherwise (Eigen::Dynamic) any m. Returns false if a pivot is not
+// positive.
 template <int kM>
 bool CholeskyUpperLoop(const double* M, double reg, int m_dynamic, double* R) {
   const int m = kM > 0 ? kM : m_dynamic;
@@ -900,83 +877,59 @@ bool Ipm<BMat, BVec>::CholeskyUpper(double reg) {
   R_.resize(m_, m_);
   const double* M = M_.data();
   double* R = R_.data();
-  switch (m_) {
-    case 2: return CholeskyUpperLoop<2>(M, reg, m_, R);
-    case 3: return CholeskyUpperLoop<3>(M, reg, m_, R);
-    case 4: return CholeskyUpperLoop<4>(M, reg, m_, R);
-    case 5: return CholeskyUpperLoop<5>(M, reg, m_, R);
-    case 6: return CholeskyUpperLoop<6>(M, reg, m_, R);
-    case 7: return CholeskyUpperLoop<7>(M, reg, m_, R);
-    case 8: return CholeskyUpperLoop<8>(M, reg, m_, R);
-    default: return CholeskyUpperLoop<0>(M, reg, m_, R);
-  }
+  bool ok = false;
+  DispatchSize(m_, [&](auto kc) { ok = CholeskyUpperLoop<decltype(kc)::value>(M, reg, m_, R); });
+  return ok;
 }
 
 template <typename BMat, typename BVec>
 void Ipm<BMat, BVec>::SolveSchur(const VectorXd& b, VectorXd* x) {
+  SolveSchur2(b, nullptr, x, nullptr);
+}
+
+template <typename BMat, typename BVec>
+void Ipm<BMat, BVec>::SolveSchur2(const VectorXd& b1, const VectorXd* b2, VectorXd* x1,
+                                  VectorXd* x2) {
   if (m_ == 0) {
-    x->resize(0);
+    x1->resize(0);
+    if (x2 != nullptr) x2->resize(0);
     return;
   }
   // R'R y = v in place: forward substitution with R', back substitution with
   // R (plain loops: for the few variables of these problems Eigen's
-  // triangular solver spends more on its dispatch than on the arithmetic).
-  // The diagonal's reciprocals are precomputed (FactorSchur): with a
-  // division per row the substitutions, a chain of long-latency divisions,
-  // were ~14 % of a 4-view LM step SDP's profile.
-  // (At a compile-time size the loops unroll completely; the operations and
-  // their order are the same for every size.)
-  auto solve = [&](VectorXd* v) {
-    SubstituteUpperAnySize(R_.data(), Rinv_diag_.data(), m_, v->data(), nullptr);
+  // triangular solver spends more on its dispatch than on the arithmetic;
+  // at a compile-time size they unroll completely, the operations and their
+  // order the same for every size; two vectors' chains interleaved). The
+  // diagonal's reciprocals are precomputed (FactorSchur): with a division per
+  // row the substitutions, a chain of long-latency divisions, were ~14 % of
+  // a 4-view LM step SDP's profile.
+  auto solve = [&](VectorXd* v1, VectorXd* v2) {
+    SubstituteUpperAnySize(R_.data(), Rinv_diag_.data(), m_, v1->data(),
+                           v2 != nullptr ? v2->data() : nullptr);
   };
-  *x = b;
-  solve(x);
   // One step of iterative refinement against the unregularised M = A~'A~:
   // its residual from M itself when it was factored directly, from two
   // products with A~ on the QR path (M is ill conditioned there, and forming
   // it would lose what the QR keeps).
-  schur_r_ = b;
-  if (use_qr_) {
-    const auto A = S_.topRows(rows_);
-    schur_ax_.noalias() = A * *x;
-    schur_r_.noalias() -= A.transpose() * schur_ax_;
-  } else {
-    schur_r_.noalias() -= M_.template selfadjointView<Eigen::Lower>() * *x;
-  }
-  solve(&schur_r_);
-  *x += schur_r_;
-}
-
-template <typename BMat, typename BVec>
-void Ipm<BMat, BVec>::SolveSchur2(const VectorXd& b1, const VectorXd& b2, VectorXd* x1,
-                                  VectorXd* x2) {
-  if (m_ == 0) {
-    x1->resize(0);
-    x2->resize(0);
-    return;
-  }
-  // SolveSchur's steps for both (see there).
-  auto solve2 = [&](VectorXd* v1, VectorXd* v2) {
-    SubstituteUpperAnySize(R_.data(), Rinv_diag_.data(), m_, v1->data(), v2->data());
+  auto residual = [&](const VectorXd& b, const VectorXd& x, VectorXd* r) {
+    *r = b;
+    if (use_qr_) {
+      const auto A = S_.topRows(rows_);
+      schur_ax_.noalias() = A * x;
+      r->noalias() -= A.transpose() * schur_ax_;
+    } else {
+      r->noalias() -= M_.template selfadjointView<Eigen::Lower>() * x;
+    }
   };
+  VectorXd* r2 = x2 != nullptr ? &schur_r2_ : nullptr;
   *x1 = b1;
-  *x2 = b2;
-  solve2(x1, x2);
-  schur_r_ = b1;
-  schur_r2_ = b2;
-  if (use_qr_) {
-    const auto A = S_.topRows(rows_);
-    schur_ax_.noalias() = A * *x1;
-    schur_r_.noalias() -= A.transpose() * schur_ax_;
-    schur_ax_.noalias() = A * *x2;
-    schur_r2_.noalias() -= A.transpose() * schur_ax_;
-  } else {
-    schur_r_.noalias() -= M_.template selfadjointView<Eigen::Lower>() * *x1;
-    schur_r2_.noalias() -= M_.template selfadjointView<Eigen::Lower>() * *x2;
-  }
-  solve2(&schur_r_, &schur_r2_);
+  if (x2 != nullptr) *x2 = *b2;
+  solve(x1, x2);
+  residual(b1, *x1, &schur_r_);
+  if (x2 != nullptr) residual(*b2, *x2, r2);
+  solve(&schur_r_, r2);
   *x1 += schur_r_;
-  *x2 += schur_r2_;
+  if (x2 != nullptr) *x2 += *r2;
 }
 
 template <typename BMat, typename BVec>
@@ -1426,7 +1379,7 @@ ConeSolution Ipm<BMat, BVec>::Run() {
       }
       dcomp_lp_ = -laml_.cwiseAbs2();
       BuildNewtonRhs(1.0);
-      SolveSchur2(rhs2, rhs_, &x2_, &x1_);
+      SolveSchur2(rhs2, &rhs_, &x2_, &x1_);
       t2_ = c_.dot(x2_);
       for (size_t k = 0; k < B_.size(); ++k) {
         const ConeBlock& b = *B_[k].blk;
