@@ -168,8 +168,7 @@ ConstrainedLmSummary MinimizeConstrainedLm(const ModulusCost& cost,
         step_model.AssignLmiEntry(k, 0, 1, p.dot(lmi.vb), b);
         step_model.AssignLmiEntry(k, 1, 1, p.dot(lmi.vc), c);
       }
-      const SdpModel& model = step_model;
-      const SdpResult sdp = SolveSdpWith(options.sdp_solver, model, options.sdp);
+      const SdpResult sdp = SolveSdpWith(options.sdp_solver, step_model, options.sdp);
       summary.sdp_iterations += sdp.iterations;
       const bool stalled = (sdp.status == SdpStatus::kNumericalError ||
                             sdp.status == SdpStatus::kIterationLimit) &&

@@ -99,26 +99,17 @@ struct Compiled {
 };
 
 // Compile's output storage, kept per thread between solves (as the
-// interior-point method's: sdp_ipm.cc), so that compiling a model of the
-// same shape as the last one, e.g. the LM step SDPs (22) of one run,
-// allocates nothing: taken from the thread's pool on construction and given
-// back on destruction. A CompiledStorage constructed while another is alive
-// on the same thread starts empty. Kept whatever its size (O(size of the
-// model); ~0.5 MB for an SDP with 2016 2x2 blocks).
+// interior-point method's work storage: sdp_ipm.cc), so that compiling a
+// model of the same shape as the last one, e.g. the LM step SDPs (22) of one
+// run, allocates nothing: exchanged with the thread's copy on construction
+// and on destruction. A CompiledStorage constructed while another is alive
+// on the same thread gets the (empty) copy the other left, and the outer one
+// puts its own back last. Kept whatever its size (O(size of the model);
+// ~0.5 MB for an SDP with 2016 2x2 blocks).
 class CompiledStorage {
  public:
-  CompiledStorage() {
-    if (!InUse()) {
-      std::swap(C, Pool());
-      InUse() = owner_ = true;
-    }
-  }
-  ~CompiledStorage() {
-    if (owner_) {
-      std::swap(C, Pool());
-      InUse() = false;
-    }
-  }
+  CompiledStorage() { std::swap(C, Pool()); }
+  ~CompiledStorage() { std::swap(C, Pool()); }
   CompiledStorage(const CompiledStorage&) = delete;
   CompiledStorage& operator=(const CompiledStorage&) = delete;
   Compiled C;
@@ -128,11 +119,6 @@ class CompiledStorage {
     thread_local Compiled pool;
     return pool;
   }
-  static bool& InUse() {
-    thread_local bool in_use = false;
-    return in_use;
-  }
-  bool owner_ = false;
 };
 
 }  // namespace
