@@ -1,0 +1,492 @@
+#include "calib/daq_branch_and_prune.h"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <queue>
+
+#include "calib/diac.h"
+#include "calib/sdp/sdp.h"
+#include "calib/util/check.h"
+#include "calib/util/timer.h"
+
+namespace quarch {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kOmegaVars = 5;  // omega11, omega12, omega13, omega22, omega23
+
+// omega as an affine matrix of variables 0..4 (omega33 = 1).
+AffineMatrix OmegaExpr() {
+  AffineMatrix w(3);
+  const int idx[3][3] = {{0, 1, 2}, {1, 3, 4}, {2, 4, -1}};
+  for (int i = 0; i < 3; ++i) {
+    for (int j = i; j < 3; ++j) {
+      w.Set(i, j, idx[i][j] < 0 ? AffineExpr(1.0) : AffineExpr::Var(idx[i][j]));
+    }
+  }
+  return w;
+}
+
+// Omega = [omega n; n' s]: n variables 5..7, s variable 8.
+AffineMatrix DaqExpr() {
+  const AffineMatrix w = OmegaExpr();
+  AffineMatrix W(4);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = i; j < 3; ++j) W.Set(i, j, w(i, j));
+    W.Set(i, 3, AffineExpr::Var(5 + i));
+  }
+  W.Set(3, 3, AffineExpr::Var(8));
+  return W;
+}
+
+// (A X B' + B X A') / 2 for constant A, B (k x m) and an affine symmetric X (m x m).
+AffineMatrix SymmetricProduct(const Eigen::MatrixXd& A, const AffineMatrix& X,
+                              const Eigen::MatrixXd& B) {
+  const int k = static_cast<int>(A.rows()), m = static_cast<int>(A.cols());
+  AffineMatrix R(k);
+  for (int r = 0; r < k; ++r) {
+    for (int s = r; s < k; ++s) {
+      AffineExpr e;
+      for (int a = 0; a < m; ++a) {
+        for (int b = 0; b < m; ++b) {
+          const double c = 0.5 * (A(r, a) * B(s, b) + B(r, a) * A(s, b));
+          if (c != 0.0) e += c * X(a, b);
+        }
+      }
+      R.Set(r, s, e);
+    }
+  }
+  return R;
+}
+
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d S;
+  S << 0, -v(2), v(1), v(2), 0, -v(0), -v(1), v(0), 0;
+  return S;
+}
+
+Eigen::Matrix3d OmegaFromVector(const Eigen::VectorXd& x) {
+  Eigen::Matrix3d w;
+  w << x(0), x(1), x(2), x(1), x(3), x(4), x(2), x(4), 1.0;
+  return w;
+}
+
+// The rank-3 DAQ [omega n; n' n'omega^-1 n] = [I; -pi'] omega [I -pi], pi = -omega^-1 n.
+Eigen::Matrix4d RankThreeDaq(const Eigen::Matrix3d& omega, const Eigen::Vector3d& pi) {
+  Eigen::Matrix<double, 3, 4> G;
+  G.leftCols<3>().setIdentity();
+  G.col(3) = -pi;
+  return G.transpose() * omega * G;
+}
+
+void AddBoxBounds(const DiacBox& box, SdpModel* m) {
+  for (int k = 0; k < kOmegaVars; ++k) m->AddBounds(k, box.lo(k), box.hi(k));
+}
+
+// The DAQ projection error of the refinement: for views i >= 2 the upper
+// triangle of A_i / ||A_i|| - omega / ||omega|| (off-diagonal entries times
+// sqrt 2, so that the squared norm is the squared Frobenius norm of (14)'s
+// term), A_i = P_i Omega P_i', Omega = [I; -pi'] omega [I -pi].
+struct DaqProjectionResidual {
+  explicit DaqProjectionResidual(const Matrix34d& P) : P_(P) {}
+  template <typename T>
+  bool operator()(const T* w, const T* pi, T* residual) const {
+    Eigen::Matrix<T, 3, 3> omega;
+    omega << w[0], w[1], w[2], w[1], w[3], w[4], w[2], w[4], T(1.0);
+    // M = P_i [I; -pi'] (3x3), A = M omega M'.
+    Eigen::Matrix<T, 3, 3> M;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) M(r, c) = T(P_(r, c)) - T(P_(r, 3)) * pi[c];
+    }
+    const Eigen::Matrix<T, 3, 3> A = M * omega * M.transpose();
+    const T na = A.norm(), nw = omega.norm();
+    int k = 0;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = r; c < 3; ++c) {
+        const T d = A(r, c) / na - omega(r, c) / nw;
+        residual[k++] = r == c ? d : T(std::sqrt(2.0)) * d;
+      }
+    }
+    return true;
+  }
+  Matrix34d P_;
+};
+
+struct EvaluatedBox {
+  DiacBox box;
+  std::vector<double> lambda;  // GEV bounds of views 1..n-1 (inf: none)
+  Eigen::VectorXd witness;
+  double cost = kInf;
+};
+
+struct ByCost {
+  bool operator()(const EvaluatedBox& a, const EvaluatedBox& b) const { return a.cost > b.cost; }
+};
+
+double MaxWidth(const DiacBox& b) { return (b.hi - b.lo).maxCoeff(); }
+
+class BranchAndPrune {
+ public:
+  BranchAndPrune(const std::vector<Matrix34d>& P, const DaqBranchAndPruneOptions& options,
+                 DaqBranchAndPruneResult* result)
+      : P_(P), options_(options), result_(result), omega_(OmegaExpr()), daq_(DaqExpr()) {
+    const int n = static_cast<int>(P_.size());
+    // Kruppa's LMI (10) of view i in the basis U of q_i's complement.
+    for (int i = 1; i < n; ++i) {
+      const Eigen::Vector3d q = P_[i].col(3);
+      Eigen::JacobiSVD<Eigen::Matrix3d> svd(q * q.transpose(), Eigen::ComputeFullU);
+      const Eigen::Matrix<double, 3, 2> U = svd.matrixU().rightCols<2>();
+      const Eigen::Matrix3d S = Skew(q);
+      const Eigen::MatrixXd GA = U.transpose() * S * P_[i].leftCols<3>();
+      const Eigen::MatrixXd GB = U.transpose() * S;
+      gev_A_.push_back(SymmetricProduct(GA, omega_, GA));
+      gev_B_.push_back(SymmetricProduct(GB, omega_, GB));
+    }
+    // LMI (11)'s blocks: [omega n] P_i' (3x3) and omega (lambda_i omega below).
+    for (int i = 1; i < n; ++i) {
+      std::vector<AffineExpr> e(9);
+      for (int r = 0; r < 3; ++r) {
+        for (int s = 0; s < 3; ++s) {
+          AffineExpr v;
+          for (int a = 0; a < 4; ++a) v += P_[i](s, a) * daq_(r, a);
+          e[3 * r + s] = v;
+        }
+      }
+      lmi11_offdiag_.push_back(e);
+    }
+    if (options_.use_chirality) {
+      for (int i = 0; i + 1 < n; ++i) {
+        chirality_.push_back(SymmetricProduct(P_[i], daq_, P_[i + 1]));  // (13), times 1/2
+      }
+    }
+  }
+
+  // Steps 1 and 2 of the pruning test for `box`; false if it is discarded.
+  bool Evaluate(const DiacBox& box, const std::vector<double>& parent_lambda, EvaluatedBox* out) {
+    ++result_->boxes_evaluated;
+    out->box = box;
+    out->lambda.assign(parent_lambda.size(), kInf);
+    SdpModel gev_model(kOmegaVars);
+    gev_model.AddLmi(omega_);  // omega > 0
+    AddBoxBounds(box, &gev_model);
+    for (size_t v = 0; v < gev_A_.size(); ++v) {
+      GevOptions g;
+      g.lambda_lower = 0.0;
+      g.lambda_upper = std::isfinite(parent_lambda[v]) ? parent_lambda[v] : 1.0;
+      g.tolerance = options_.gev_tolerance;
+      const GevResult r = MaximizeMinGeneralizedEigenvalue(gev_model, gev_A_[v], gev_B_[v], g);
+      ++result_->gev_problems;
+      result_->sdp_iterations += r.sdp_iterations;
+      if (r.status == GevStatus::kInfeasible) {
+        ++result_->boxes_discarded;  // no omega > 0 in the box
+        return false;
+      }
+      // Solved: the proven-infeasible end bounds the GEV maximum. Otherwise
+      // no bound (LMI (11) of this view is left out: only less pruning).
+      if (r.status == GevStatus::kSolved) out->lambda[v] = r.lambda_upper;
+    }
+    const int nv = options_.use_chirality ? 9 : 8;
+    SdpModel m(nv);
+    m.AddLmi(omega_);
+    for (size_t v = 0; v < out->lambda.size(); ++v) {
+      if (!std::isfinite(out->lambda[v])) continue;
+      // (11): [omega, [omega n] P_i'; P_i [omega; n'], lambda_i omega] >= 0.
+      AffineMatrix L(6);
+      for (int r = 0; r < 3; ++r) {
+        for (int s = r; s < 3; ++s) {
+          L.Set(r, s, omega_(r, s));
+          L.Set(3 + r, 3 + s, out->lambda[v] * omega_(r, s));
+        }
+        for (int s = 0; s < 3; ++s) L.Set(r, 3 + s, lmi11_offdiag_[v][3 * r + s]);
+      }
+      m.AddLmi(L);
+    }
+    if (options_.use_chirality) {
+      m.AddLmi(daq_);  // Omega >= 0
+      for (const AffineMatrix& c : chirality_) m.AddLmi(c);
+    }
+    AddBoxBounds(box, &m);
+    const FeasibilityResult f = IsStrictlyFeasible(m);
+    ++result_->feasibility_problems;
+    result_->sdp_iterations += f.sdp.iterations;
+    if (f.status == FeasibilityStatus::kNotStrictlyFeasible && f.margin < -options_.prune_margin) {
+      ++result_->boxes_discarded;
+      return false;
+    }
+    out->witness = f.x;
+    out->cost = WitnessCost(f.x);
+    return true;
+  }
+
+  // The cost (14) of the witness's rank-3 DAQ (inf if its omega is not
+  // positive definite).
+  double WitnessCost(const Eigen::VectorXd& x) const {
+    if (x.size() < 8 || !x.allFinite()) return kInf;
+    const Eigen::Matrix3d w = OmegaFromVector(x);
+    Eigen::LLT<Eigen::Matrix3d> llt(w);
+    if (llt.info() != Eigen::Success) return kInf;
+    const Eigen::Vector3d pi = -llt.solve(Eigen::Vector3d(x(5), x(6), x(7)));
+    return DaqProjectionCost(P_, RankThreeDaq(w, pi));
+  }
+
+ private:
+  const std::vector<Matrix34d>& P_;
+  const DaqBranchAndPruneOptions& options_;
+  DaqBranchAndPruneResult* result_;
+  AffineMatrix omega_, daq_;
+  std::vector<AffineMatrix> gev_A_, gev_B_, chirality_;
+  std::vector<std::vector<AffineExpr>> lmi11_offdiag_;
+};
+
+// The search's stopping rules (each names why it stopped).
+bool ReachedCostTolerance(const EvaluatedBox& best, const DaqBranchAndPruneOptions& o) {
+  return best.cost <= o.cost_tolerance;
+}
+bool ReachedResolution(const EvaluatedBox& best, const DaqBranchAndPruneOptions& o) {
+  return MaxWidth(best.box) <= o.min_box_width;
+}
+bool ReachedBudget(const DaqBranchAndPruneResult& r, const DaqBranchAndPruneOptions& o) {
+  return r.boxes_evaluated + 2 > o.max_boxes;
+}
+
+// LM on the DAQ projection error from (omega, pi); returns its final cost (14).
+void Refine(const std::vector<Matrix34d>& P, Eigen::Matrix3d* omega, Eigen::Vector3d* pi) {
+  double w[5] = {(*omega)(0, 0), (*omega)(0, 1), (*omega)(0, 2), (*omega)(1, 1), (*omega)(1, 2)};
+  double p[3] = {(*pi)(0), (*pi)(1), (*pi)(2)};
+  ceres::Problem problem;
+  for (size_t i = 1; i < P.size(); ++i) {
+    problem.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<DaqProjectionResidual, 6, 5, 3>(
+            new DaqProjectionResidual(P[i])),
+        nullptr, w, p);
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 100;
+  so.function_tolerance = 1e-15;
+  so.gradient_tolerance = 1e-15;
+  so.parameter_tolerance = 1e-15;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  Eigen::Matrix3d wr;
+  wr << w[0], w[1], w[2], w[1], w[3], w[4], w[2], w[4], 1.0;
+  Eigen::LLT<Eigen::Matrix3d> llt(wr);
+  if (summary.IsSolutionUsable() && llt.info() == Eigen::Success) {
+    *omega = wr;
+    *pi << p[0], p[1], p[2];
+  }
+}
+
+}  // namespace
+
+bool IntrinsicsBounds::Check() const {
+  return focal_min > 0 && focal_max > focal_min && skew_max >= 0 && principal_point_max >= 0 &&
+         std::isfinite(focal_max) && std::isfinite(skew_max) && std::isfinite(principal_point_max);
+}
+
+bool DiacBox::Contains(const Eigen::Matrix3d& omega) const {
+  const double v[5] = {omega(0, 0), omega(0, 1), omega(0, 2), omega(1, 1), omega(1, 2)};
+  for (int k = 0; k < kOmegaVars; ++k) {
+    if (v[k] < lo(k) || v[k] > hi(k)) return false;
+  }
+  return true;
+}
+
+DiacBox DiacBoxFromIntrinsics(const IntrinsicsBounds& b) {
+  THROW_CHECK(b.Check()) << "invalid IntrinsicsBounds";
+  // omega = K K' = [fx^2 + s^2 + u^2, s fy + u v, u; ., fy^2 + v^2, v; ., ., 1],
+  // bounded entry by entry (interval arithmetic).
+  const double f0 = b.focal_min, f1 = b.focal_max, s = b.skew_max, p = b.principal_point_max;
+  DiacBox box;
+  box.lo << f0 * f0, -(s * f1 + p * p), -p, f0 * f0, -p;
+  box.hi << f1 * f1 + s * s + p * p, s * f1 + p * p, p, f1 * f1 + p * p, p;
+  return box;
+}
+
+bool DaqBranchAndPruneOptions::Check() const {
+  return bounds.Check() && cost_tolerance >= 0 && min_box_width > 0 && max_boxes >= 1 &&
+         gev_tolerance > 0 && prune_margin >= 0;
+}
+
+const char* DaqBranchAndPruneStatusToString(DaqBranchAndPruneStatus status) {
+  switch (status) {
+    case DaqBranchAndPruneStatus::kConverged: return "CONVERGED";
+    case DaqBranchAndPruneStatus::kResolved: return "RESOLVED";
+    case DaqBranchAndPruneStatus::kExhausted: return "EXHAUSTED";
+    case DaqBranchAndPruneStatus::kBudgetExhausted: return "BUDGET_EXHAUSTED";
+    case DaqBranchAndPruneStatus::kNoFeasibleBox: return "NO_FEASIBLE_BOX";
+    case DaqBranchAndPruneStatus::kInvalidInput: return "INVALID_INPUT";
+  }
+  return "UNKNOWN";
+}
+
+double DaqProjectionCost(const std::vector<Matrix34d>& P, const Eigen::Matrix4d& daq) {
+  const Eigen::Matrix3d omega = daq.topLeftCorner<3, 3>();
+  const double nw = omega.norm();
+  double cost = 0.0;
+  for (size_t i = 1; i < P.size(); ++i) {
+    const Eigen::Matrix3d A = P[i] * daq * P[i].transpose();
+    const double na = A.norm();
+    if (!(na > 0) || !(nw > 0)) return kInf;
+    cost = std::max(cost, (A / na - omega / nw).norm());
+  }
+  return cost;
+}
+
+bool DaqFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P, Eigen::Matrix4d* H,
+              std::string* message) {
+  const int n = static_cast<int>(P_in.size());
+  if (n < 1) {
+    if (message) *message = "no cameras";
+    return false;
+  }
+  // H = [P_1^+ | C_1]: P_1 H = [I | 0] (P_1^+ = P_1'(P_1 P_1')^-1, C_1 its centre).
+  const Matrix34d& P1 = P_in[0];
+  const Eigen::Matrix3d G = P1 * P1.transpose();
+  if (!P1.allFinite() || !(std::abs(G.determinant()) > 1e-14 * std::pow(G.norm(), 3))) {
+    if (message) *message = "the first camera is rank-deficient";
+    return false;
+  }
+  Eigen::JacobiSVD<Eigen::Matrix4d> svd(P1.transpose() * P1, Eigen::ComputeFullV);
+  H->leftCols<3>() = P1.transpose() * G.inverse();
+  H->col(3) = svd.matrixV().col(3);
+  P->assign(n, Matrix34d::Zero());
+  (*P)[0].leftCols<3>().setIdentity();
+  for (int i = 1; i < n; ++i) {
+    (*P)[i] = P_in[i] * (*H);
+    const double s = (*P)[i].norm();
+    if (!(s > 0) || !std::isfinite(s)) {
+      if (message) *message = StrCat("camera ", i, " is zero or not finite");
+      return false;
+    }
+    (*P)[i] *= std::sqrt(3.0) / s;
+  }
+  return true;
+}
+
+DaqBoxTest TestDaqBox(const std::vector<Matrix34d>& P, const DiacBox& box,
+                      const DaqBranchAndPruneOptions& options) {
+  THROW_CHECK(options.Check()) << "invalid DaqBranchAndPruneOptions";
+  THROW_CHECK_GE(P.size(), 2u);
+  DaqBranchAndPruneResult counts;
+  BranchAndPrune bp(P, options, &counts);
+  EvaluatedBox e;
+  DaqBoxTest out;
+  out.alive = bp.Evaluate(box, std::vector<double>(P.size() - 1, kInf), &e);
+  out.lambda_bounds = e.lambda;
+  out.witness = e.witness;
+  out.cost = e.cost;
+  return out;
+}
+
+DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
+                                          const DaqBranchAndPruneOptions& options) {
+  THROW_CHECK(options.Check()) << "invalid DaqBranchAndPruneOptions";
+  Timer timer;
+  DaqBranchAndPruneResult result;
+  const int n = static_cast<int>(P_in.size());
+  if (n < 3) {
+    result.status = DaqBranchAndPruneStatus::kInvalidInput;
+    result.message = StrCat("need at least 3 views, got ", n);
+    return result;
+  }
+  std::vector<Matrix34d> P;
+  Eigen::Matrix4d H;
+  if (!DaqFrame(P_in, &P, &H, &result.message)) {
+    result.status = DaqBranchAndPruneStatus::kInvalidInput;
+    return result;
+  }
+  const Eigen::Matrix4d H_inv_t = H.inverse().transpose();
+
+  BranchAndPrune bp(P, options, &result);
+  std::priority_queue<EvaluatedBox, std::vector<EvaluatedBox>, ByCost> alive;
+  EvaluatedBox best;
+  auto keep = [&](EvaluatedBox&& b) {
+    if (b.cost < best.cost || best.witness.size() == 0) best = b;
+    alive.push(std::move(b));
+  };
+  EvaluatedBox root;
+  if (!bp.Evaluate(DiacBoxFromIntrinsics(options.bounds), std::vector<double>(n - 1, kInf),
+                   &root)) {
+    result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;
+    result.message = "the LMIs are infeasible over the whole initial box";
+    result.time_s = timer.ElapsedSeconds();
+    return result;
+  }
+  keep(std::move(root));
+  bool stopped = false;
+  while (!alive.empty()) {
+    const EvaluatedBox top = alive.top();
+    if (ReachedCostTolerance(top, options)) {
+      result.status = DaqBranchAndPruneStatus::kConverged;
+      result.message = StrCat("cost ", top.cost, " <= ", options.cost_tolerance);
+      stopped = true;
+      break;
+    }
+    if (ReachedResolution(top, options)) {
+      result.status = DaqBranchAndPruneStatus::kResolved;
+      result.message = StrCat("the lowest-cost box is narrower than ", options.min_box_width);
+      stopped = true;
+      break;
+    }
+    if (ReachedBudget(result, options)) {
+      result.status = DaqBranchAndPruneStatus::kBudgetExhausted;
+      result.message = StrCat(result.boxes_evaluated, " boxes evaluated (max_boxes ",
+                              options.max_boxes, ")");
+      stopped = true;
+      break;
+    }
+    alive.pop();
+    // Split across the widest entry (Sec. 4).
+    int k = 0;
+    (top.box.hi - top.box.lo).maxCoeff(&k);
+    const double mid = 0.5 * (top.box.lo(k) + top.box.hi(k));
+    DiacBox a = top.box, b = top.box;
+    a.hi(k) = mid;
+    b.lo(k) = mid;
+    for (const DiacBox& child : {a, b}) {
+      EvaluatedBox e;
+      if (bp.Evaluate(child, top.lambda, &e)) keep(std::move(e));
+    }
+  }
+  if (!stopped) {
+    result.status = DaqBranchAndPruneStatus::kExhausted;
+    result.message = "every box was discarded; the best witness of an earlier box is returned";
+  }
+  result.box = best.box;
+  result.search_cost = best.cost;
+  result.cost = best.cost;
+  Eigen::Matrix3d omega = OmegaFromVector(best.witness);
+  Eigen::LLT<Eigen::Matrix3d> llt(omega);
+  if (llt.info() != Eigen::Success) {
+    // The witnesses' omega is inside omega > 0's closure only: no usable DAQ.
+    result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;
+    result.message = "no witness with a positive-definite DIAC";
+    result.time_s = timer.ElapsedSeconds();
+    return result;
+  }
+  Eigen::Vector3d pi =
+      -llt.solve(Eigen::Vector3d(best.witness(5), best.witness(6), best.witness(7)));
+  if (options.refine) {
+    Refine(P, &omega, &pi);
+    result.cost = DaqProjectionCost(P, RankThreeDaq(omega, pi));
+  }
+  // Back to the input frame: Omega = H Omega~ H', plane = H^-T (pi; 1).
+  const Eigen::Matrix4d daq_frame = RankThreeDaq(omega, pi);
+  result.daq = H * daq_frame * H.transpose();
+  result.plane_at_infinity = H_inv_t * Eigen::Vector4d(pi(0), pi(1), pi(2), 1.0);
+  result.plane_at_infinity.normalize();
+  result.omega = omega;
+  result.has_K = UpperCholesky(omega, &result.K);
+  result.time_s = timer.ElapsedSeconds();
+  return result;
+}
+
+}  // namespace quarch

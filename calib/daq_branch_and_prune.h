@@ -1,0 +1,186 @@
+// Globally optimal estimation of the rank-3 dual absolute quadric (DAQ) by
+// branch-and-prune over the DIAC's five free entries, after Habed, Paudel,
+// Demonceaux, Fofi, "Efficient pruning LMI conditions for branch-and-prune
+// rank and chirality-constrained estimation of the dual absolute quadric"
+// (CVPR 2014; ../shared/papers/daq-branch-and-prune.md).
+//
+// In a frame with P_1 = [I | 0], the DAQ Omega = [omega n; n' s] satisfies
+// P_i Omega P_i' = lambda_i omega (3) for a DIAC omega = K K' (omega_33 = 1).
+// The search keeps a list of boxes lo <= omega_kl <= hi over the five free
+// entries of omega (omega11, omega12, omega13, omega22, omega23); for each box:
+//   1. for every view i >= 2 an upper bound lambda_i on the largest smallest
+//      generalized eigenvalue of Kruppa's LMI (10) over the box: the GEV
+//      problem max lambda s.t. [q]x H omega H'[q]x' >= lambda [q]x omega [q]x',
+//      omega > 0 (P_i = [H | q]); see "Deviations" for the projection onto
+//      the complement of q;
+//   2. the pruning test: are LMIs (11) for i = 2..n, omega > 0 and the box
+//      (with chirality: also Omega >= 0 and the chirality/rotation LMIs (13)
+//      sym(P_i Omega P_i+1') >= 0 of consecutive views, for rotations under
+//      90 degrees between consecutive views) feasible? If not (Prop. 3.3, 3.4,
+//      3.5), no rank-3 DAQ with that chirality has its DIAC in the box: the box
+//      is discarded; otherwise it is alive, ranked by the cost (14) of the
+//      rank-3 DAQ [omega n; n' n'omega^-1 n] of its feasibility witness.
+// Best first: the alive box of lowest cost is split in two across its widest
+// entry (Sec. 4). The search stops when a witness's cost (14) is at most
+// `cost_tolerance` (the paper's stopping rule), when the lowest-cost alive
+// box is narrower than `min_box_width` in every entry (the search's
+// resolution: with noisy cameras the cost never reaches 0), when no box is
+// left, or at the box budget; the best witness found is then refined by Levenberg-
+// Marquardt on the DAQ projection error (the paper's Sec. 5: the normalised
+// residuals P_i Omega P_i' / ||.|| - omega / ||omega|| of views 2..n, over
+// omega and the plane at infinity, Omega rank 3 by construction).
+//
+// Deviations from the paper, and why:
+//   - (10)'s matrices share the null vector q (both sides are congruences by
+//     [q]x), so neither side is ever definite and a margin (strict
+//     feasibility) test at any lambda would sit at exactly 0. Both sides are
+//     taken in an orthonormal basis U of q's orthogonal complement (2x2:
+//     U'[q]x H omega H'[q]x'U >= lambda U'[q]x omega [q]x'U), which has the
+//     same feasible lambdas.
+//   - The GEV bound used for (11) is the smallest lambda the bisection proved
+//     infeasible (GevResult::lambda_upper), not its feasible end: an upper
+//     bound keeps (11) feasible at the true DAQ whatever the bisection's
+//     tolerance. A child box's GEV maximum is at most its parent's, so the
+//     parent's bound starts the child's bracket.
+//   - A box is discarded only when the feasibility problem's optimal margin
+//     is below -prune_margin (infeasible even non-strictly, beyond rounding):
+//     an undetermined test keeps the box, so no box holding a solution is
+//     lost to the solver's accuracy.
+//   - The resolution stop (above): the paper's only stopping rule is a cost
+//     within epsilon of the global optimum, which noisy cameras never reach
+//     (the optimum is unknown and > 0).
+//
+// The cameras are taken as sign-corrected (Nister's signatures applied, e.g.
+// by CorrectSigns): (13) is written with zeta_i zeta_i+1 = +1. They should be
+// in normalised image coordinates (f ~ 1, principal point ~ 0, see
+// ImageSizeNormalization), the units of the bounds.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "projective/projective_reconstruction.h"
+
+namespace quarch {
+
+// Bounds on the intrinsics K = [fx s u; 0 fy v; 0 0 1] (normalised image
+// coordinates), turned into the initial box on omega = K K' by interval
+// arithmetic (DiacBoxFromIntrinsics).
+struct IntrinsicsBounds {
+  double focal_min = 0.3;       // fx and fy
+  double focal_max = 3.0;
+  double skew_max = 0.1;        // |s|
+  double principal_point_max = 0.25;  // |u| and |v|
+  bool Check() const;
+};
+
+struct DiacBox {
+  // omega11, omega12, omega13, omega22, omega23.
+  Eigen::Matrix<double, 5, 1> lo = Eigen::Matrix<double, 5, 1>::Zero();
+  Eigen::Matrix<double, 5, 1> hi = Eigen::Matrix<double, 5, 1>::Zero();
+  bool Contains(const Eigen::Matrix3d& omega) const;
+};
+
+DiacBox DiacBoxFromIntrinsics(const IntrinsicsBounds& bounds);
+
+struct DaqBranchAndPruneOptions {
+  IntrinsicsBounds bounds;
+  // Add Omega >= 0 and the chirality/rotation LMIs (13) of consecutive views
+  // (valid when consecutive views are less than 90 degrees apart).
+  bool use_chirality = true;  // default true
+  // Stop when a witness has cost (14) at most this.
+  double cost_tolerance = 1e-6;
+  // The search's resolution: it stops when the lowest-cost alive box is
+  // narrower than this in every entry of omega.
+  double min_box_width = 1e-3;
+  // The budget of boxes evaluated (each: n - 1 GEV problems and one
+  // feasibility problem).
+  int max_boxes = 20000;
+  // Relative tolerance of the GEV bisections (the bound is their upper end,
+  // so a looser tolerance only prunes less).
+  double gev_tolerance = 1e-3;
+  // A box is discarded when its feasibility margin is below -prune_margin.
+  double prune_margin = 1e-7;
+  // Refine the best witness by LM on the DAQ projection error.
+  bool refine = true;  // default true
+  bool Check() const;
+};
+
+enum class DaqBranchAndPruneStatus {
+  kConverged,        // a witness reached cost_tolerance (then refined)
+  kResolved,         // the lowest-cost alive box reached min_box_width: its
+                     // witness (refined)
+  kExhausted,        // every box was discarded after the first: the best
+                     // witness of an earlier, larger box (refined)
+  kBudgetExhausted,  // max_boxes reached first: the best witness so far
+  kNoFeasibleBox,    // the initial box was discarded: no rank-3 DAQ (with
+                     // the chirality, if used) has its DIAC within the bounds
+  kInvalidInput,     // fewer than 3 views, or P_1's frame cannot be formed
+};
+
+const char* DaqBranchAndPruneStatusToString(DaqBranchAndPruneStatus status);
+
+struct DaqBranchAndPruneResult {
+  DaqBranchAndPruneStatus status = DaqBranchAndPruneStatus::kInvalidInput;
+  std::string message;
+  bool usable() const {
+    return status == DaqBranchAndPruneStatus::kConverged ||
+           status == DaqBranchAndPruneStatus::kResolved ||
+           status == DaqBranchAndPruneStatus::kExhausted ||
+           status == DaqBranchAndPruneStatus::kBudgetExhausted;
+  }
+  // In the input cameras' frame: the rank-3 DAQ (scaled to omega_33 = 1 in
+  // P_1's frame), the plane at infinity (unit norm, Omega * plane = 0), the
+  // DIAC omega = P_1-frame top-left block (omega_33 = 1) and K (upper
+  // triangular, K K' = omega, K_33 = 1) when omega is positive definite.
+  Eigen::Matrix4d daq = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d plane_at_infinity = Eigen::Vector4d::Zero();
+  Eigen::Matrix3d omega = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  bool has_K = false;
+  // Cost (14) of the best witness before and after the refinement.
+  double search_cost = 0.0;
+  double cost = 0.0;
+  // The best witness's box.
+  DiacBox box;
+  // Work done.
+  int boxes_evaluated = 0;
+  int boxes_discarded = 0;
+  int gev_problems = 0;
+  int feasibility_problems = 0;
+  int sdp_iterations = 0;
+  double time_s = 0.0;
+};
+
+// P: at least 3 sign-corrected cameras in normalised image coordinates.
+DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P,
+                                          const DaqBranchAndPruneOptions& options = {});
+
+// The frame of the search: P_1 H = [I | 0] with H = [P_1^+ | C_1] (the
+// DAQ there is H^-1 Omega H^-T), the other cameras P_i H scaled to the
+// Frobenius norm of [I | 0]. False (with a message) if P_1 is rank-deficient
+// or a camera is zero or not finite.
+bool DaqFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P, Eigen::Matrix4d* H,
+              std::string* message = nullptr);
+
+// One box's pruning test (steps 1 and 2 above) for cameras already in the
+// search's frame (DaqFrame), without a parent's GEV bounds: whether the box is
+// kept, the GEV bounds of views 2..n (inf where none was proven; empty if the
+// box was discarded at step 1), the feasibility witness (omega's five
+// entries, n, and s with chirality) and its cost (14).
+struct DaqBoxTest {
+  bool alive = false;
+  std::vector<double> lambda_bounds;
+  Eigen::VectorXd witness;
+  double cost = 0.0;
+};
+DaqBoxTest TestDaqBox(const std::vector<Matrix34d>& P, const DiacBox& box,
+                      const DaqBranchAndPruneOptions& options = {});
+
+// The cost (14): max over views i >= 2 of || A_i / ||A_i|| - omega / ||omega|| ||_F
+// with A_i = P_i Omega P_i' (Frobenius norms), cameras in a frame with
+// P_1 = [I | 0] and omega Omega's top-left block.
+double DaqProjectionCost(const std::vector<Matrix34d>& P, const Eigen::Matrix4d& daq);
+
+}  // namespace quarch

@@ -1,0 +1,168 @@
+#include "calib/daq_branch_and_prune.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <random>
+
+#include "calib/metric_upgrade.h"
+#include "calib/sign_correction.h"
+#include "tests/calib/projective_scene.h"
+
+namespace quarch {
+namespace {
+
+struct NormalisedInstance {
+  std::vector<Matrix34d> P;  // sign-corrected, normalised image coordinates
+  Eigen::Matrix3d K;         // true K in the same coordinates (K33 = 1)
+  Eigen::Vector4d plane;     // true plane at infinity
+  Eigen::Matrix4d daq;       // true DAQ H diag(1, 1, 1, 0) H'
+};
+
+NormalisedInstance MakeInstance(int views, int seed, double noise = 0.0) {
+  SyntheticSceneOptions options;
+  options.num_views = views;
+  options.num_points = 200;
+  options.seed = seed;
+  options.pixel_noise = noise;
+  const test::ProjectiveScene ps = test::MakeProjectiveScene(options);
+  const SignCorrectionResult signs = CorrectSigns(ps.reconstruction);
+  EXPECT_TRUE(signs.success);
+  const Eigen::Matrix3d T = ImageSizeNormalization(options.width, options.height);
+  NormalisedInstance out;
+  for (int i = 0; i < views; ++i) {
+    out.P.push_back(signs.camera_signs[i] * T * ps.reconstruction.views[i].P);
+  }
+  Eigen::Matrix3d K;
+  K << options.focal_length, options.skew, options.principal_point_x, 0,
+      options.focal_length * options.aspect_ratio, options.principal_point_y, 0, 0, 1;
+  out.K = T * K;
+  out.K /= out.K(2, 2);
+  out.plane = ps.plane_at_infinity.normalized();
+  out.daq = ps.H * Eigen::Vector4d(1, 1, 1, 0).asDiagonal() * ps.H.transpose();
+  return out;
+}
+
+double PlaneAngle(const Eigen::Vector4d& a, const Eigen::Vector4d& b) {
+  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized()))));
+}
+
+TEST(DaqBranchAndPrune, NoiseFreeRecoversKWithAndWithoutChirality) {
+  for (bool chirality : {true, false}) {
+    for (int seed = 1; seed <= 3; ++seed) {
+      const NormalisedInstance inst = MakeInstance(5, 100 + seed);
+      DaqBranchAndPruneOptions o;
+      o.use_chirality = chirality;
+      const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P, o);
+      ASSERT_TRUE(r.usable()) << DaqBranchAndPruneStatusToString(r.status) << ": " << r.message;
+      ASSERT_TRUE(r.has_K);
+      EXPECT_TRUE(r.status == DaqBranchAndPruneStatus::kConverged ||
+                  r.status == DaqBranchAndPruneStatus::kResolved)
+          << r.message;
+      // The search itself ends within its resolution of the truth.
+      EXPECT_LT(r.search_cost, 1e-2);
+      EXPECT_LT((r.K - inst.K).norm() / inst.K.norm(), 1e-6);
+      EXPECT_LT(PlaneAngle(r.plane_at_infinity, inst.plane), 1e-6);
+      EXPECT_LT(r.cost, 1e-9);
+    }
+  }
+}
+
+// The true DAQ in the search's frame (DaqFrame), omega_33 = 1, and its
+// lambda_i of (3).
+struct FrameTruth {
+  std::vector<Matrix34d> P;
+  Eigen::Matrix4d daq;
+  std::vector<double> lambda;  // views 2..n
+};
+
+FrameTruth TruthInFrame(const NormalisedInstance& inst) {
+  FrameTruth t;
+  Eigen::Matrix4d H;
+  EXPECT_TRUE(DaqFrame(inst.P, &t.P, &H));
+  const Eigen::Matrix4d Hi = H.inverse();
+  t.daq = Hi * inst.daq * Hi.transpose();
+  t.daq /= t.daq(2, 2);
+  const Eigen::Matrix3d omega = t.daq.topLeftCorner<3, 3>();
+  for (size_t i = 1; i < t.P.size(); ++i) {
+    const Eigen::Matrix3d A = t.P[i] * t.daq * t.P[i].transpose();
+    t.lambda.push_back(A.trace() / omega.trace());
+    EXPECT_LT((A - t.lambda.back() * omega).norm(), 1e-9 * A.norm());  // (3)
+  }
+  return t;
+}
+
+TEST(DaqBranchAndPrune, TheTruthSatisfiesTheProjectionEquationsAndHasZeroCost) {
+  for (int seed = 1; seed <= 5; ++seed) {
+    const FrameTruth t = TruthInFrame(MakeInstance(4 + seed % 4, 300 + seed));
+    EXPECT_EQ(t.P[0], (Matrix34d() << Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()).finished());
+    EXPECT_LT(DaqProjectionCost(t.P, t.daq), 1e-9);
+    for (double l : t.lambda) EXPECT_GT(l, 0);
+  }
+}
+
+// Soundness of the pruning (Prop. 3.1 - 3.5): a box that holds the true DIAC
+// is never discarded, and its GEV bounds are at least the true lambda_i.
+TEST(DaqBranchAndPrune, BoxesHoldingTheTruthAreNeverDiscarded) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  int tested = 0;
+  for (int seed = 1; seed <= 4; ++seed) {
+    const FrameTruth t = TruthInFrame(MakeInstance(4 + seed % 3, 400 + seed));
+    const Eigen::Matrix3d w = t.daq.topLeftCorner<3, 3>();
+    const double truth[5] = {w(0, 0), w(0, 1), w(0, 2), w(1, 1), w(1, 2)};
+    for (int b = 0; b < 8; ++b) {
+      DiacBox box;
+      for (int k = 0; k < 5; ++k) {
+        const double half = std::pow(10.0, -3.0 + 2.5 * u01(rng));  // 1e-3 .. 0.3
+        const double c = truth[k] + (2.0 * u01(rng) - 1.0) * half;  // truth inside
+        box.lo(k) = c - half;
+        box.hi(k) = c + half;
+      }
+      for (bool chirality : {true, false}) {
+        DaqBranchAndPruneOptions o;
+        o.use_chirality = chirality;
+        const DaqBoxTest r = TestDaqBox(t.P, box, o);
+        EXPECT_TRUE(r.alive) << "seed " << seed << " box " << b << " chirality " << chirality;
+        ASSERT_EQ(r.lambda_bounds.size(), t.lambda.size());
+        for (size_t i = 0; i < t.lambda.size(); ++i) {
+          EXPECT_GE(r.lambda_bounds[i], t.lambda[i] * (1 - 1e-9)) << "view " << i + 1;
+        }
+        ++tested;
+      }
+    }
+  }
+  EXPECT_EQ(tested, 64);
+}
+
+// Bounds that exclude the true focal length by a wide margin: the search
+// discards every box (or, if some box survives the relaxation, its K is
+// inside the wrong bounds and its cost (14) is far from 0).
+TEST(DaqBranchAndPrune, BoundsExcludingTheTruthAreDiscarded) {
+  int discarded = 0;
+  for (int seed = 1; seed <= 3; ++seed) {
+    const NormalisedInstance inst = MakeInstance(6, 500 + seed);
+    DaqBranchAndPruneOptions o;
+    o.bounds.focal_min = 2.0;  // truth 1.17
+    o.bounds.focal_max = 3.0;
+    const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P, o);
+    if (r.status == DaqBranchAndPruneStatus::kNoFeasibleBox ||
+        r.status == DaqBranchAndPruneStatus::kExhausted) {
+      ++discarded;
+    } else {
+      EXPECT_GT(r.cost, 1e-3) << DaqBranchAndPruneStatusToString(r.status);
+    }
+  }
+  EXPECT_GE(discarded, 2);
+}
+
+TEST(DaqBranchAndPrune, FewerThanThreeViewsIsInvalidInput) {
+  const NormalisedInstance inst = MakeInstance(4, 7);
+  const std::vector<Matrix34d> two(inst.P.begin(), inst.P.begin() + 2);
+  const DaqBranchAndPruneResult r = BranchAndPruneDaq(two);
+  EXPECT_EQ(r.status, DaqBranchAndPruneStatus::kInvalidInput);
+  EXPECT_FALSE(r.usable());
+}
+
+}  // namespace
+}  // namespace quarch
