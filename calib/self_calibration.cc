@@ -31,6 +31,8 @@ const char* SelfCalibrationMethodToString(SelfCalibrationMethod method) {
       return "quarch_star_m";
     case SelfCalibrationMethod::kQuarchMultistart:
       return "quarch_multistart";
+    case SelfCalibrationMethod::kDaqBranchAndPrune:
+      return "daq_branch_and_prune";
   }
   return "unknown";
 }
@@ -44,6 +46,8 @@ bool SelfCalibrationMethodFromString(const std::string& name, SelfCalibrationMet
     *method = SelfCalibrationMethod::kQuarchStarM;
   } else if (name == "quarch_multistart") {
     *method = SelfCalibrationMethod::kQuarchMultistart;
+  } else if (name == "daq_branch_and_prune") {
+    *method = SelfCalibrationMethod::kDaqBranchAndPrune;
   } else {
     return false;
   }
@@ -64,6 +68,8 @@ const char* SelfCalibrationStatusToString(SelfCalibrationStatus status) {
       return "QUARC_INFEASIBLE";
     case SelfCalibrationStatus::kQuarchInfeasible:
       return "QUARCH_INFEASIBLE";
+    case SelfCalibrationStatus::kNoFeasibleDaq:
+      return "NO_FEASIBLE_DAQ";
     case SelfCalibrationStatus::kSolverFailure:
       return "SOLVER_FAILURE";
     case SelfCalibrationStatus::kOptimizationFailed:
@@ -88,7 +94,8 @@ bool IsPlausibleK(const Eigen::Matrix3d& K, const SelfCalibrationOptions& option
 bool SelfCalibrationOptions::Check() const {
   return multistart_max_relative_skew >= 0 && multistart_max_aspect_ratio >= 1 &&
          multistart_chirality_slack >= 0 &&
-         sign_correction.Check() && quarch_plane.Check() && lm.Check() && constrained_lm.Check();
+         sign_correction.Check() && quarch_plane.Check() && lm.Check() && constrained_lm.Check() &&
+         daq_branch_and_prune.Check();
 }
 
 SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
@@ -196,11 +203,33 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   result.stages.push_back({"sign_correction", timer.ElapsedSeconds(),
                            StrCat(normalize ? "normalised image coordinates; " : "", sign_message)});
 
-  // Stage 2: the initial plane.
+  // Stage 2: the initial plane (daq_branch_and_prune: the plane at infinity
+  // of the DAQ found by the search, and its K).
   timer.Restart();
   Eigen::Vector4d plane0;
   std::string plane_message;
-  if (options.method == SelfCalibrationMethod::kQuarcM) {
+  const bool daq_method = options.method == SelfCalibrationMethod::kDaqBranchAndPrune;
+  DaqBranchAndPruneResult daq;
+  if (daq_method) {
+    daq = BranchAndPruneDaq(subset(Pc), options.daq_branch_and_prune);
+    plane_message = StrCat("branch-and-prune DAQ search: ",
+                           DaqBranchAndPruneStatusToString(daq.status), ": ", daq.message, "; ",
+                           daq.boxes_evaluated, " boxes (", daq.boxes_discarded, " discarded), ",
+                           daq.gev_problems, " GEV and ", daq.feasibility_problems,
+                           " feasibility problems, cost (14) ", daq.search_cost, " -> ", daq.cost);
+    result.stages.push_back({"daq_branch_and_prune", timer.ElapsedSeconds(), plane_message});
+    if (!daq.usable()) {
+      return finish(daq.status == DaqBranchAndPruneStatus::kNoFeasibleBox
+                        ? SelfCalibrationStatus::kNoFeasibleDaq
+                        : SelfCalibrationStatus::kInvalidInput,
+                    plane_message);
+    }
+    if (!daq.has_K) {
+      return finish(SelfCalibrationStatus::kDiacNotPositiveDefinite,
+                    StrCat(plane_message, "; its DIAC is not positive definite"));
+    }
+    plane0 = daq.plane_at_infinity;
+  } else if (options.method == SelfCalibrationMethod::kQuarcM) {
     const QuarcResult quarc =
         SolveQuarcLp(Pc, options.quarc_use_points ? Xc : std::vector<Eigen::Vector4d>{});
     if (!quarc.success()) {
@@ -226,9 +255,11 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     plane_message = quarch.message;
   }
   result.initial_plane = NormalizedPlane(plane0, Pc[0]);
-  result.stages.push_back({options.method == SelfCalibrationMethod::kQuarcM ? "quarc_plane"
-                                                                            : "quarch_plane",
-                           timer.ElapsedSeconds(), plane_message});
+  if (!daq_method) {
+    result.stages.push_back({options.method == SelfCalibrationMethod::kQuarcM ? "quarc_plane"
+                                                                              : "quarch_plane",
+                             timer.ElapsedSeconds(), plane_message});
+  }
 
   // The QUARCH (or QUARC) frame: H_Q = [P~_1; Pi_Q'], so that Pi_Q -> e4. The
   // cameras are multiplied by sgn(det H_Q) so that the centres stay on the
@@ -264,7 +295,14 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   result.initial_cost = cost.Cost(x);
   result.min_lmi_eigenvalue_initial = MinLmiEigenvalue(lmis, Eigen::Vector4d::UnitW());
   std::string opt_message;
-  if (options.method == SelfCalibrationMethod::kQuarchMultistart) {
+  if (daq_method) {
+    // The plane is the DAQ's (x = 0 in its frame): no modulus minimisation.
+    result.termination_type = TerminationType::kConvergence;
+    result.iterations = daq.boxes_evaluated;
+    result.final_cost = cost.Cost(x);
+    result.min_lmi_eigenvalue_iterates = result.min_lmi_eigenvalue_initial;
+    opt_message = plane_message;
+  } else if (options.method == SelfCalibrationMethod::kQuarchMultistart) {
     // Beyond the paper: the modulus cost has other minima inside the (convex)
     // QUARCH set at 4-5 views. Starts spread inside it: the (19) plane (x = 0),
     // the (17) plane, the QUARC plane (when inside), and the points half-way
@@ -548,7 +586,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                          "; ", s.iterations, " iterations, cost ", s.initial_cost, " -> ",
                          s.final_cost);
   }
-  result.stages.push_back({"affine", timer.ElapsedSeconds(), opt_message});
+  if (!daq_method) result.stages.push_back({"affine", timer.ElapsedSeconds(), opt_message});
   if (result.termination_type == TerminationType::kFailure && result.iterations == 0) {
     return finish(SelfCalibrationStatus::kOptimizationFailed, opt_message);
   }
@@ -571,9 +609,17 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   timer.Restart();
   const Eigen::Matrix4d HA = AffineTransform(plane_q);
   const std::vector<Matrix34d> PA = TransformCameras(PQ, HA);
-  const DiacResult diac = EstimateDiac(InfiniteHomographies(subset(PA), Eigen::Vector4d::UnitW()));
+  DiacResult diac = EstimateDiac(InfiniteHomographies(subset(PA), Eigen::Vector4d::UnitW()));
   result.diac_relative_residual = diac.relative_residual;
   result.diac_null_space_ratio = diac.null_space_ratio;
+  if (daq_method) {
+    // K from the DAQ's DIAC (the paper's Cholesky of omega), not from the
+    // linear DIAC of the plane (its residuals are still reported above).
+    diac.status = DiacStatus::kSuccess;
+    diac.omega = daq.omega;
+    diac.K = daq.K;
+    diac.message = "K from the DIAC of the branch-and-prune DAQ";
+  }
   if (!diac.success()) {
     result.stages.push_back({"metric", timer.ElapsedSeconds(), diac.message});
     return finish(diac.status == DiacStatus::kNotPositiveDefinite

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "calib/constrained_lm.h"
+#include "calib/daq_branch_and_prune.h"
 #include "calib/levenberg_marquardt.h"
 #include "calib/metric_upgrade.h"
 #include "calib/quarch_lmi.h"
@@ -49,11 +50,17 @@ enum class SelfCalibrationMethod {
   // kept: a positive-definite DIAC, the fewest points behind the cameras, a
   // plausible K, the lowest cost, in that order.
   kQuarchMultistart,
+  // The second paper (Habed et al., CVPR 2014; calib/daq_branch_and_prune.h):
+  // the globally optimal branch-and-prune search for the rank-3 DAQ within
+  // bounds on the intrinsics (options.daq_branch_and_prune), with the
+  // chirality LMIs (13) by default; K from its DIAC, the plane at infinity
+  // from its null vector. No modulus cost, no QUARCH plane.
+  kDaqBranchAndPrune,
 };
 
 const char* SelfCalibrationMethodToString(SelfCalibrationMethod method);
-// "quarc_m", "quarch_m", "quarch_star_m", "quarch_multistart" (also "QUARC-M",
-// "QUARCH-M", "QUARCH*M").
+// "quarc_m", "quarch_m", "quarch_star_m", "quarch_multistart",
+// "daq_branch_and_prune" (also "QUARC-M", "QUARCH-M", "QUARCH*M").
 bool SelfCalibrationMethodFromString(const std::string& name, SelfCalibrationMethod* method);
 
 enum class QuarchPlaneSdp {
@@ -134,6 +141,10 @@ struct SelfCalibrationOptions {
   QuarchPlaneOptions quarch_plane;
   LevenbergMarquardtOptions lm;
   ConstrainedLmOptions constrained_lm;
+  // daq_branch_and_prune: the search's bounds (normalised image coordinates
+  // when normalize_image_coordinates, as the default bounds assume), the
+  // chirality LMIs, its tolerances and budget.
+  DaqBranchAndPruneOptions daq_branch_and_prune;
   bool Check() const;
 };
 
@@ -144,6 +155,7 @@ enum class SelfCalibrationStatus {
   kSignCorrectionFailed,  // the views are not connected by shared points
   kQuarcInfeasible,       // no QUARC plane (the LP margin is <= 0)
   kQuarchInfeasible,      // the QUARCH SDP is infeasible
+  kNoFeasibleDaq,         // daq_branch_and_prune: no rank-3 DAQ within the bounds
   kSolverFailure,         // the SDP solver failed
   kOptimizationFailed,    // the cost is undefined at the start / LM failure
   kDiacNotPositiveDefinite,

@@ -20,7 +20,8 @@ bool CalibrateProjectiveOptions::Check() const {
   return !input_path.empty() && !output_path.empty() &&
          SelfCalibrationMethodFromString(method, &m) &&
          (quarch_sdp == "log_det" || quarch_sdp == "max_margin") &&
-         (orientation_prior == "consecutive" || orientation_prior == "view_graph");
+         (orientation_prior == "consecutive" || orientation_prior == "view_graph") &&
+         daq_branch_and_prune.Check();
 }
 
 std::vector<OrientedPair> ParseOrientationPairs(const std::string& text, int num_views) {
@@ -154,8 +155,15 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
   SelfCalibrationOptions sc;
   if (!SelfCalibrationMethodFromString(options.method, &sc.method)) {
     throw InputError(StrCat("--SelfCalibration.method: unknown method \"", options.method,
-                            "\" (quarch_multistart, quarch_star_m, quarch_m or quarc_m)"));
+                            "\" (quarch_multistart, quarch_star_m, quarch_m, quarc_m or "
+                            "daq_branch_and_prune)"));
   }
+  if (!options.daq_branch_and_prune.Check()) {
+    throw InputError("--DaqBranchAndPrune.*: invalid bounds or tolerances (focal_min > 0, "
+                     "focal_max > focal_min, skew_max >= 0, principal_point_max >= 0, "
+                     "min_box_width > 0, max_boxes >= 1)");
+  }
+  sc.daq_branch_and_prune = options.daq_branch_and_prune;
   if (options.quarch_sdp == "log_det") {
     sc.quarch_sdp = QuarchPlaneSdp::kLogDet;
   } else if (options.quarch_sdp == "max_margin") {
@@ -247,7 +255,8 @@ int RunCalibrateProjective(int argc, char** argv) {
   manager.AddRequiredOption("output_path", &options.output_path, "result JSON");
   manager.AddDefaultOption("SelfCalibration.method", &options.method,
                            "quarch_multistart (several starts in the QUARCH set, default), "
-                           "quarch_star_m (QUARCH*M), quarch_m (QUARCH-M) or quarc_m (QUARC-M)");
+                           "quarch_star_m (QUARCH*M), quarch_m (QUARCH-M), quarc_m (QUARC-M) or "
+                           "daq_branch_and_prune (the second paper's global DAQ search)");
   manager.AddDefaultOption("SelfCalibration.quarch_sdp", &options.quarch_sdp,
                            "QUARCH plane: log_det (SDP (19)) or max_margin (SDP (17))");
   manager.AddDefaultOption("SelfCalibration.orientation_pairs", &options.orientation_pairs,
@@ -262,6 +271,7 @@ int RunCalibrateProjective(int argc, char** argv) {
   manager.AddDefaultOption("SelfCalibration.normalize_image_coordinates",
                            &options.normalize_image_coordinates,
                            "normalise image coordinates by the image size first (1/0)");
+  AddDaqBranchAndPruneOptions(&manager, &options.daq_branch_and_prune);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {
     const SelfCalibrationResult result = RunCalibrateProjectiveImpl(options, std::cout);

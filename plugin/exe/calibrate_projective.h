@@ -13,8 +13,8 @@ namespace quarch {
 struct CalibrateProjectiveOptions {
   std::string input_path;   // projective reconstruction JSON (required)
   std::string output_path;  // result JSON (required)
-  // quarch_multistart (the library's default), quarch_star_m, quarch_m or
-  // quarc_m.
+  // quarch_multistart (the library's default), quarch_star_m, quarch_m,
+  // quarc_m or daq_branch_and_prune.
   std::string method = "quarch_multistart";
   // QUARCH plane SDP: log_det (19, default) or max_margin (17).
   std::string quarch_sdp = "log_det";
@@ -31,6 +31,8 @@ struct CalibrateProjectiveOptions {
   std::string calibration_views;
   // Normalise image coordinates by the image size before self-calibration.
   bool normalize_image_coordinates = true;
+  // The daq_branch_and_prune method's search (--DaqBranchAndPrune.*).
+  DaqBranchAndPruneOptions daq_branch_and_prune;
 
   bool Check() const;
 };

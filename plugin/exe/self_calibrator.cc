@@ -104,7 +104,27 @@ bool SelfCalibratorOptions::Check() const {
          (orientation_prior == "view_graph" || orientation_prior == "consecutive") &&
          max_degenerate_pair_fraction >= 0 && min_rotation_deg >= 0 && retry_calibration_views >= 0 &&
          retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 && projective.Check() &&
-         metric_ba.Check() && metric_registration.Check();
+         metric_ba.Check() && metric_registration.Check() && daq_branch_and_prune.Check();
+}
+
+void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOptions* options) {
+  manager->AddDefaultOption("DaqBranchAndPrune.use_chirality", &options->use_chirality,
+                            "add the chirality LMIs (13) (consecutive views under 90 degrees "
+                            "apart) (1/0)");
+  manager->AddDefaultOption("DaqBranchAndPrune.focal_min", &options->bounds.focal_min,
+                            "smallest fx, fy searched (normalised image coordinates: pixels / "
+                            "((width + height) / 2))");
+  manager->AddDefaultOption("DaqBranchAndPrune.focal_max", &options->bounds.focal_max,
+                            "largest fx, fy searched (normalised)");
+  manager->AddDefaultOption("DaqBranchAndPrune.skew_max", &options->bounds.skew_max,
+                            "largest |skew| searched (normalised)");
+  manager->AddDefaultOption("DaqBranchAndPrune.principal_point_max",
+                            &options->bounds.principal_point_max,
+                            "largest |cx|, |cy| from the image centre searched (normalised)");
+  manager->AddDefaultOption("DaqBranchAndPrune.min_box_width", &options->min_box_width,
+                            "the search's resolution in the entries of the DIAC");
+  manager->AddDefaultOption("DaqBranchAndPrune.max_boxes", &options->max_boxes,
+                            "the budget of boxes evaluated");
 }
 
 std::vector<std::pair<int, int>> MaximumSpanningTree(
@@ -221,6 +241,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   if (!options.method.empty() && !SelfCalibrationMethodFromString(options.method, &sc.method)) {
     throw InputError(StrCat("--SelfCalibration.method: unknown method \"", options.method, "\""));
   }
+  sc.daq_branch_and_prune = options.daq_branch_and_prune;
   std::map<int64_t, int> view_of_image;
   for (int v = 0; v < projective.num_views(); ++v) view_of_image[projective.views[v].image_id] = v;
   // The view graph: verified inlier counts between registered views.
@@ -725,8 +746,8 @@ int RunSelfCalibrator(int argc, char** argv) {
   manager.AddDefaultOption("SelfCalibration.camera_id", &options.camera_id,
                            "camera to calibrate (-1: the database's only camera)");
   manager.AddDefaultOption("SelfCalibration.method", &options.method,
-                           "quarch_multistart, quarch_star_m, quarch_m or quarc_m (empty: the default, "
-                           "quarch_multistart)");
+                           "quarch_multistart, quarch_star_m, quarch_m, quarc_m or "
+                           "daq_branch_and_prune (empty: the default, quarch_multistart)");
   manager.AddDefaultOption("SelfCalibration.camera_model", &options.camera_model,
                            "auto (PINHOLE if the database camera has no distortion, else "
                            "OPENCV with the database model's distortion terms), PINHOLE, "
@@ -778,6 +799,7 @@ int RunSelfCalibrator(int argc, char** argv) {
                            &options.metric_ba.warmup_min_rms_px,
                            "the initial RMS reprojection error above which the warm-up runs, px");
   AddProjectiveBundleAdjustmentOptions(&manager, &options.projective.bundle_adjustment);
+  AddDaqBranchAndPruneOptions(&manager, &options.daq_branch_and_prune);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {
     RunSelfCalibratorImpl(options, std::cerr);

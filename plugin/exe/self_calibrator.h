@@ -34,6 +34,14 @@
 
 namespace quarch {
 
+class OptionManager;
+
+// The --DaqBranchAndPrune.* options of self_calibrator and
+// calibrate_projective (the daq_branch_and_prune method): the bounds on the
+// intrinsics (normalised image coordinates), the chirality LMIs, the
+// resolution and the box budget.
+void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOptions* options);
+
 struct SelfCalibratorOptions {
   std::string database_path;  // required
   std::string output_path;    // required: the model folder
@@ -92,6 +100,8 @@ struct SelfCalibratorOptions {
   // before the metric BA (calib/metric_registration.h).
   MetricRegistrationOptions metric_registration;
   MetricBundleAdjustmentOptions metric_ba;
+  // The daq_branch_and_prune method's search (--DaqBranchAndPrune.*).
+  DaqBranchAndPruneOptions daq_branch_and_prune;
 
   bool Check() const;
 };

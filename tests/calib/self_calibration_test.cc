@@ -456,3 +456,53 @@ TEST(SelfCalibration, MultistartChoosesByChiralityThenKThenCost) {
 
 }  // namespace
 }  // namespace quarch
+
+namespace quarch {
+namespace {
+
+// The second paper's method through SelfCalibrate: noise-free scenes in the
+// protocol's pixel frame (normalised inside), every trial recovers K and the
+// plane, the metric cameras decompose to K, and its stages are reported.
+TEST(SelfCalibration, DaqBranchAndPruneRecoversKNoiseFree) {
+  for (int trial = 0; trial < 6; ++trial) {
+    SyntheticSceneOptions options;
+    options.num_views = 4 + trial % 3;
+    options.num_points = 100;
+    options.seed = 8100 + trial;
+    options.skew = trial % 2 == 0 ? 0.0 : 3.0;
+    options.aspect_ratio = trial % 2 == 0 ? 1.0 : 1.05;
+    options.principal_point_x = 128.0 + 6.0 * (trial - 3);
+    const test::ProjectiveScene ps = test::MakeProjectiveScene(options);
+    SelfCalibrationOptions so;
+    so.method = SelfCalibrationMethod::kDaqBranchAndPrune;
+    so.daq_branch_and_prune.use_chirality = trial % 3 != 2;
+    const SelfCalibrationResult r = SelfCalibrate(ps.reconstruction, so);
+    ASSERT_TRUE(r.success()) << r.message;
+    ASSERT_EQ(r.stages.size(), 3u);
+    EXPECT_EQ(r.stages[1].name, "daq_branch_and_prune");
+    EXPECT_LT(PlaneError(r.plane_at_infinity, ps.plane_at_infinity), 1e-7) << "trial " << trial;
+    EXPECT_LT((r.K - ps.scene.K).norm() / ps.scene.K.norm(), 1e-6) << "trial " << trial << "\n"
+                                                                     << r.K;
+    for (const auto& d : r.metric_decompositions)
+      EXPECT_LT((d.K - ps.scene.K).norm() / ps.scene.K.norm(), 1e-6);
+  }
+  // Bounds that exclude the true focal length (300 px, 1.17 normalised).
+  SyntheticSceneOptions options;
+  options.num_views = 5;
+  options.num_points = 100;
+  options.seed = 8200;
+  const test::ProjectiveScene ps = test::MakeProjectiveScene(options);
+  SelfCalibrationOptions so;
+  so.method = SelfCalibrationMethod::kDaqBranchAndPrune;
+  so.daq_branch_and_prune.bounds.focal_min = 2.0;
+  so.daq_branch_and_prune.bounds.focal_max = 3.0;
+  const SelfCalibrationResult r = SelfCalibrate(ps.reconstruction, so);
+  EXPECT_EQ(r.status, SelfCalibrationStatus::kNoFeasibleDaq) << r.message;
+  SelfCalibrationMethod m;
+  ASSERT_TRUE(SelfCalibrationMethodFromString("daq_branch_and_prune", &m));
+  EXPECT_EQ(m, SelfCalibrationMethod::kDaqBranchAndPrune);
+  EXPECT_STREQ(SelfCalibrationMethodToString(m), "daq_branch_and_prune");
+}
+
+}  // namespace
+}  // namespace quarch

@@ -79,7 +79,8 @@ TEST_F(CalibrateProjectiveTest, EveryMethodRuns) {
   const ProjectiveReconstruction rec = ProjectiveScene(6, 5);
   const fs::path in = dir_ / "P.json";
   WriteProjectiveReconstructionJson(in.string(), rec);
-  for (const std::string method : {"quarc_m", "quarch_m", "quarch_star_m", "quarch_multistart"}) {
+  for (const std::string method :
+       {"quarc_m", "quarch_m", "quarch_star_m", "quarch_multistart", "daq_branch_and_prune"}) {
     CalibrateProjectiveOptions options;
     options.input_path = in.string();
     options.output_path = (dir_ / (method + ".json")).string();
@@ -89,6 +90,42 @@ TEST_F(CalibrateProjectiveTest, EveryMethodRuns) {
     EXPECT_EQ(result.status, SelfCalibrationStatus::kSuccess) << method << "\n" << log.str();
     EXPECT_TRUE(fs::exists(options.output_path));
   }
+}
+
+// The second paper's search from the command line, with its options: the
+// bounds reach the JSON's options, K is the truth's (noise-free), and bounds
+// that exclude the truth fail with a one-line error and exit 1.
+TEST_F(CalibrateProjectiveTest, DaqBranchAndPruneFromTheCommandLine) {
+  const ProjectiveReconstruction rec = ProjectiveScene(5, 11);
+  const fs::path in = dir_ / "P.json";
+  WriteProjectiveReconstructionJson(in.string(), rec);
+  const fs::path out = dir_ / "daq.json";
+  CommandResult r = RunQuarch("calibrate_projective --input_path " + in.string() +
+                              " --output_path " + out.string() +
+                              " --SelfCalibration.method daq_branch_and_prune"
+                              " --DaqBranchAndPrune.use_chirality 0"
+                              " --DaqBranchAndPrune.focal_min 0.5 --DaqBranchAndPrune.focal_max 2");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json j = ReadJsonFile(out.string());
+  EXPECT_EQ(j["status"], "SUCCESS");
+  EXPECT_EQ(j["options"]["method"], "daq_branch_and_prune");
+  EXPECT_NEAR(j["K"][0][0].get<double>(), 300.0, 1e-4);
+  EXPECT_NE(r.output.find("daq_branch_and_prune"), std::string::npos) << r.output;
+
+  r = RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
+                (dir_ / "daq2.json").string() +
+                " --SelfCalibration.method daq_branch_and_prune"
+                " --DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 3");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("ERROR: self-calibration failed: NO_FEASIBLE_DAQ"), std::string::npos)
+      << r.output;
+
+  r = RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
+                (dir_ / "daq3.json").string() +
+                " --SelfCalibration.method daq_branch_and_prune"
+                " --DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("ERROR: --DaqBranchAndPrune"), std::string::npos) << r.output;
 }
 
 TEST_F(CalibrateProjectiveTest, BadInputIsAOneLineErrorAndExitOne) {
