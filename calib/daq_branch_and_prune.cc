@@ -169,6 +169,7 @@ class BranchAndPrune {
   // Steps 1 and 2 of the pruning test for `box`; false if it is discarded.
   bool Evaluate(const DiacBox& box, const std::vector<double>& parent_lambda, EvaluatedBox* out) {
     ++result_->boxes_evaluated;
+    Timer timer;
     out->box = box;
     out->lambda.assign(parent_lambda.size(), kInf);
     SdpModel gev_model(kOmegaVars);
@@ -184,12 +185,15 @@ class BranchAndPrune {
       result_->sdp_iterations += r.sdp_iterations;
       if (r.status == GevStatus::kInfeasible) {
         ++result_->boxes_discarded;  // no omega > 0 in the box
+        result_->gev_seconds += timer.ElapsedSeconds();
         return false;
       }
       // Solved: the proven-infeasible end bounds the GEV maximum. Otherwise
       // no bound (LMI (11) of this view is left out: only less pruning).
       if (r.status == GevStatus::kSolved) out->lambda[v] = r.lambda_upper;
     }
+    result_->gev_seconds += timer.ElapsedSeconds();
+    timer.Restart();
     const int nv = options_.use_chirality ? 9 : 8;
     SdpModel m(nv);
     m.AddLmi(omega_);
@@ -214,6 +218,7 @@ class BranchAndPrune {
     const FeasibilityResult f = IsStrictlyFeasible(m);
     ++result_->feasibility_problems;
     result_->sdp_iterations += f.sdp.iterations;
+    result_->feasibility_seconds += timer.ElapsedSeconds();
     if (f.status == FeasibilityStatus::kNotStrictlyFeasible && f.margin < -options_.prune_margin) {
       ++result_->boxes_discarded;
       return false;
@@ -340,6 +345,30 @@ double DaqProjectionCost(const std::vector<Matrix34d>& P, const Eigen::Matrix4d&
   return cost;
 }
 
+namespace {
+
+// The result's DAQ, plane, omega and K from (omega, pi) in the search's frame
+// (P, H from DaqFrame), after the refinement if `refine`.
+void FinishDaqResult(const std::vector<Matrix34d>& P, const Eigen::Matrix4d& H,
+                     Eigen::Matrix3d omega, Eigen::Vector3d pi, bool refine,
+                     DaqBranchAndPruneResult* result) {
+  if (refine) {
+    Timer refine_timer;
+    Refine(P, &omega, &pi);
+    result->refine_seconds = refine_timer.ElapsedSeconds();
+  }
+  const Eigen::Matrix4d daq_frame = RankThreeDaq(omega, pi);
+  result->cost = DaqProjectionCost(P, daq_frame);
+  // Back to the input frame: Omega = H Omega~ H', plane = H^-T (pi; 1).
+  result->daq = H * daq_frame * H.transpose();
+  result->plane_at_infinity =
+      (H.inverse().transpose() * Eigen::Vector4d(pi(0), pi(1), pi(2), 1.0)).normalized();
+  result->omega = omega;
+  result->has_K = UpperCholesky(omega, &result->K);
+}
+
+}  // namespace
+
 bool DaqFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P, Eigen::Matrix4d* H,
               std::string* message) {
   const int n = static_cast<int>(P_in.size());
@@ -403,8 +432,6 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     result.status = DaqBranchAndPruneStatus::kInvalidInput;
     return result;
   }
-  const Eigen::Matrix4d H_inv_t = H.inverse().transpose();
-
   BranchAndPrune bp(P, options, &result);
   std::priority_queue<EvaluatedBox, std::vector<EvaluatedBox>, ByCost> alive;
   EvaluatedBox best;
@@ -463,7 +490,7 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   result.box = best.box;
   result.search_cost = best.cost;
   result.cost = best.cost;
-  Eigen::Matrix3d omega = OmegaFromVector(best.witness);
+  const Eigen::Matrix3d omega = OmegaFromVector(best.witness);
   Eigen::LLT<Eigen::Matrix3d> llt(omega);
   if (llt.info() != Eigen::Success) {
     // The witnesses' omega is inside omega > 0's closure only: no usable DAQ.
@@ -472,19 +499,39 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     result.time_s = timer.ElapsedSeconds();
     return result;
   }
-  Eigen::Vector3d pi =
+  const Eigen::Vector3d pi =
       -llt.solve(Eigen::Vector3d(best.witness(5), best.witness(6), best.witness(7)));
-  if (options.refine) {
-    Refine(P, &omega, &pi);
-    result.cost = DaqProjectionCost(P, RankThreeDaq(omega, pi));
+  FinishDaqResult(P, H, omega, pi, options.refine, &result);
+  result.time_s = timer.ElapsedSeconds();
+  return result;
+}
+
+DaqBranchAndPruneResult RefineDaqFrom(const std::vector<Matrix34d>& P_in,
+                                      const Eigen::Vector4d& plane,
+                                      const Eigen::Matrix3d& omega_first_view) {
+  Timer timer;
+  DaqBranchAndPruneResult result;
+  std::vector<Matrix34d> P;
+  Eigen::Matrix4d H;
+  if (P_in.size() < 3 || !DaqFrame(P_in, &P, &H, &result.message)) {
+    result.status = DaqBranchAndPruneStatus::kInvalidInput;
+    if (P_in.size() < 3) result.message = StrCat("need at least 3 views, got ", P_in.size());
+    return result;
   }
-  // Back to the input frame: Omega = H Omega~ H', plane = H^-T (pi; 1).
-  const Eigen::Matrix4d daq_frame = RankThreeDaq(omega, pi);
-  result.daq = H * daq_frame * H.transpose();
-  result.plane_at_infinity = H_inv_t * Eigen::Vector4d(pi(0), pi(1), pi(2), 1.0);
-  result.plane_at_infinity.normalize();
-  result.omega = omega;
-  result.has_K = UpperCholesky(omega, &result.K);
+  // The plane in the search's frame is H' plane; omega is an image-0 conic.
+  const Eigen::Vector4d q = H.transpose() * plane;
+  Eigen::Matrix3d omega = omega_first_view;
+  if (!(std::abs(q(3)) > 1e-12 * q.norm()) || !(std::abs(omega(2, 2)) > 0)) {
+    result.status = DaqBranchAndPruneStatus::kInvalidInput;
+    result.message = "the start plane passes through the first centre, or omega_33 = 0";
+    return result;
+  }
+  omega /= omega(2, 2);
+  const Eigen::Vector3d pi = q.head<3>() / q(3);
+  result.search_cost = DaqProjectionCost(P, RankThreeDaq(omega, pi));
+  FinishDaqResult(P, H, omega, pi, /*refine=*/true, &result);
+  result.status = DaqBranchAndPruneStatus::kConverged;
+  result.message = "refined from the given plane and DIAC (no search)";
   result.time_s = timer.ElapsedSeconds();
   return result;
 }

@@ -151,11 +151,25 @@ struct DaqBranchAndPruneResult {
   int feasibility_problems = 0;
   int sdp_iterations = 0;
   double time_s = 0.0;
+  // Of which: the GEV problems (step 1), the feasibility problems (step 2)
+  // and the refinement.
+  double gev_seconds = 0.0;
+  double feasibility_seconds = 0.0;
+  double refine_seconds = 0.0;
 };
 
 // P: at least 3 sign-corrected cameras in normalised image coordinates.
 DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P,
                                           const DaqBranchAndPruneOptions& options = {});
+
+// The refinement alone from a given plane at infinity and DIAC of the first
+// view (input frame; omega scaled to omega_33 = 1): the local minimum of the
+// DAQ projection error the search's result would be refined to from there
+// (benchmarks: the "same minimum" reference from the true plane). Status
+// kConverged, or kInvalidInput.
+DaqBranchAndPruneResult RefineDaqFrom(const std::vector<Matrix34d>& P,
+                                      const Eigen::Vector4d& plane,
+                                      const Eigen::Matrix3d& omega_first_view);
 
 // The frame of the search: P_1 H = [I | 0] with H = [P_1^+ | C_1] (the
 // DAQ there is H^-1 Omega H^-T), the other cameras P_i H scaled to the

@@ -8,12 +8,15 @@
 // Per trial and method: success (3D RMS < 0.02 after the best similarity
 // alignment, both clouds scaled to mean distance 1 from their centroid),
 // "same minimum" (the metric cloud within 1e-3 of the one the unconstrained LM
-// on (18) reaches when started at the true plane, same alignment), the 3D
+// on (18) reaches when started at the true plane, same alignment; for
+// daq_branch_and_prune[_no_chirality], of the one its refinement on the DAQ
+// projection error reaches from the true plane and its linear DIAC), the 3D
 // error against the best projective fit of the reconstruction to the truth,
 // focal and principal point errors, per-stage times.
 //
 // quarch_benchmark --views 4,5,6 --noise 0,1,2 --trials 50
 //   --methods quarc_m,quarch_m,quarch_star_m,quarch_multistart --seed 1
+//   (also daq_branch_and_prune, daq_branch_and_prune_no_chirality)
 //   [--json PATH] [--samples PATH]   (samples: one row per trial and method)
 //   [--translation_perturbation R] (generator's, default 0.1)
 //   [--transform_magnitude M] (random projective transform, default 0.5)
@@ -114,20 +117,29 @@ int Run(int argc, char** argv) {
       return 1;
     }
   }
-  std::vector<SelfCalibrationMethod> ms;
+  // Methods by name; daq_branch_and_prune_no_chirality: the second paper's
+  // search without the chirality LMIs (its variant A).
+  std::vector<SelfCalibrationOptions> ms;
   for (const auto& m : methods) {
-    SelfCalibrationMethod e;
-    if (!SelfCalibrationMethodFromString(m, &e)) {
+    SelfCalibrationOptions o;
+    const bool no_chirality = m == "daq_branch_and_prune_no_chirality";
+    if (!SelfCalibrationMethodFromString(no_chirality ? "daq_branch_and_prune" : m, &o.method)) {
       std::fprintf(stderr, "unknown method %s\n", m.c_str());
       return 1;
     }
-    ms.push_back(e);
+    o.daq_branch_and_prune.use_chirality = !no_chirality;
+    ms.push_back(o);
   }
+  const bool any_daq = std::any_of(ms.begin(), ms.end(), [](const SelfCalibrationOptions& o) {
+    return o.method == SelfCalibrationMethod::kDaqBranchAndPrune;
+  });
   std::ostringstream json, samples;
   json << "[\n";
   samples << "[\n";
   bool first_row = true, first_sample = true;
-  std::printf("%-18s %5s %5s %6s %8s %9s %12s %12s %10s\n", "method", "views", "noise", "trials",
+  int name_width = 18;
+  for (const auto& m : methods) name_width = std::max(name_width, static_cast<int>(m.size()));
+  std::printf("%-*s %5s %5s %6s %8s %9s %12s %12s %10s\n", name_width, "method", "views", "noise", "trials",
               "success", "same_min", "med_err3d", "med_vs_fit", "med_time_s");
   for (const int nv : views) {
     for (const double sigma : noise) {
@@ -141,14 +153,20 @@ int Run(int argc, char** argv) {
         const Eigen::Matrix3Xd truth = Cloud(scene.points);
         const Eigen::Matrix3Xd fit = ProjectiveFit(rec.points, truth);
         // The "same minimum" reference: unconstrained LM on (18) from the
-        // true plane at infinity of the reconstruction's frame.
+        // true plane at infinity of the reconstruction's frame; for the DAQ
+        // search, its refinement (LM on the DAQ projection error) from the
+        // true plane and the linear DIAC there.
         SelfCalibrationOptions ref_options;
         ref_options.method = SelfCalibrationMethod::kQuarchM;
         ref_options.start_plane = inst.TruePlaneAtInfinity();
-        const SelfCalibrationResult ref = SelfCalibrate(rec, ref_options);
+        const SelfCalibrationResult ref_modulus = SelfCalibrate(rec, ref_options);
+        ref_options.method = SelfCalibrationMethod::kDaqBranchAndPrune;
+        const SelfCalibrationResult ref_daq =
+            any_daq ? SelfCalibrate(rec, ref_options) : SelfCalibrationResult();
         for (size_t m = 0; m < ms.size(); ++m) {
-          SelfCalibrationOptions o;
-          o.method = ms[m];
+          const SelfCalibrationOptions& o = ms[m];
+          const bool daq = o.method == SelfCalibrationMethod::kDaqBranchAndPrune;
+          const SelfCalibrationResult& ref = daq ? ref_daq : ref_modulus;
           const SelfCalibrationResult r = SelfCalibrate(rec, o);
           Sample s;
           s.seconds = r.total_seconds;
@@ -201,7 +219,8 @@ int Run(int argc, char** argv) {
           for (const auto& [k, sec] : s.stage_seconds) stages[k].push_back(sec);
         }
         const double sr = n ? double(succ) / n : 0, smr = n ? double(same) / n : 0;
-        std::printf("%-18s %5d %5.2f %6d %8.3f %9.3f %12.3g %12.3g %10.4f\n", methods[m].c_str(),
+        std::printf("%-*s %5d %5.2f %6d %8.3f %9.3f %12.3g %12.3g %10.4f\n", name_width,
+                    methods[m].c_str(),
                     nv, sigma, n, sr, smr, Median(e3), Median(ef), Median(tm));
         if (!first_row) json << ",\n";
         first_row = false;

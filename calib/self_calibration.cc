@@ -210,7 +210,23 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   std::string plane_message;
   const bool daq_method = options.method == SelfCalibrationMethod::kDaqBranchAndPrune;
   DaqBranchAndPruneResult daq;
-  if (daq_method) {
+  if (daq_method && options.start_plane.squaredNorm() > 0) {
+    // Benchmarks' reference: no search, the DAQ refinement from start_plane
+    // and the linear DIAC of its infinite homographies.
+    const DiacResult d0 = EstimateDiac(InfiniteHomographies(subset(Pc), options.start_plane));
+    if (!d0.success()) {
+      return finish(SelfCalibrationStatus::kDiacNotPositiveDefinite,
+                    StrCat("start_plane: ", d0.message));
+    }
+    daq = RefineDaqFrom(subset(Pc), options.start_plane, d0.K * d0.K.transpose());
+    plane_message = StrCat("DAQ refinement from start_plane: ", daq.message, ", cost (14) ",
+                           daq.search_cost, " -> ", daq.cost);
+    result.stages.push_back({"daq_branch_and_prune", timer.ElapsedSeconds(), plane_message});
+    if (!daq.usable() || !daq.has_K) {
+      return finish(SelfCalibrationStatus::kOptimizationFailed, plane_message);
+    }
+    plane0 = daq.plane_at_infinity;
+  } else if (daq_method) {
     daq = BranchAndPruneDaq(subset(Pc), options.daq_branch_and_prune);
     plane_message = StrCat("branch-and-prune DAQ search: ",
                            DaqBranchAndPruneStatusToString(daq.status), ": ", daq.message, "; ",
@@ -284,7 +300,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   const ModulusCost cost(PQ, cost_pairs);
   const std::vector<Lmi2> lmis = QuarchLmis(PQ, pairs);
   Eigen::Vector3d x = Eigen::Vector3d::Zero();
-  if (options.start_plane.squaredNorm() > 0) {
+  if (options.start_plane.squaredNorm() > 0 && !daq_method) {
     const Eigen::Vector4d q = sQ * HQ.inverse().transpose() * options.start_plane;
     if (!(std::abs(q(3)) > 1e-12 * q.norm())) {
       return finish(SelfCalibrationStatus::kInvalidInput,

@@ -100,7 +100,9 @@ struct SelfCalibrationOptions {
   std::vector<std::pair<int, int>> cost_pairs;
   // If nonzero: the LM starts at this plane (input frame, in pixel
   // coordinates) instead of the initial plane (benchmarks: the "same minimum"
-  // reference starts at the true plane at infinity).
+  // reference starts at the true plane at infinity). daq_branch_and_prune:
+  // no search; the DAQ refinement starts at this plane and the linear DIAC of
+  // its infinite homographies.
   Eigen::Vector4d start_plane = Eigen::Vector4d::Zero();  // default: unused
   // quarch_multistart: among the converged starts whose DIAC is positive
   // definite and that pass the chirality test below, those with |skew| <=

@@ -156,6 +156,31 @@ TEST(DaqBranchAndPrune, BoundsExcludingTheTruthAreDiscarded) {
   EXPECT_GE(discarded, 2);
 }
 
+// The refinement alone: from a perturbed plane and DIAC it converges to the
+// noise-free truth (the benchmarks' "same minimum" reference).
+TEST(DaqBranchAndPrune, RefinementFromNearTheTruthReachesIt) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (int seed = 1; seed <= 4; ++seed) {
+    const NormalisedInstance inst = MakeInstance(4 + seed % 3, 600 + seed);
+    Eigen::Vector4d plane = inst.plane;
+    for (int k = 0; k < 4; ++k) plane(k) += 0.01 * g(rng);
+    Eigen::Matrix3d K = inst.K;
+    K(0, 0) *= 1.05;
+    K(1, 1) *= 0.97;
+    K(0, 2) += 0.02;
+    const DaqBranchAndPruneResult r = RefineDaqFrom(inst.P, plane, K * K.transpose());
+    ASSERT_EQ(r.status, DaqBranchAndPruneStatus::kConverged) << r.message;
+    ASSERT_TRUE(r.has_K);
+    EXPECT_GT(r.search_cost, 1e-3);
+    EXPECT_LT(r.cost, 1e-9);
+    EXPECT_LT((r.K - inst.K).norm() / inst.K.norm(), 1e-6);
+    EXPECT_LT(PlaneAngle(r.plane_at_infinity, inst.plane), 1e-6);
+    // The result's DAQ is rank 3, with the plane as its null vector.
+    EXPECT_LT((r.daq * r.plane_at_infinity).norm(), 1e-9 * r.daq.norm());
+  }
+}
+
 TEST(DaqBranchAndPrune, FewerThanThreeViewsIsInvalidInput) {
   const NormalisedInstance inst = MakeInstance(4, 7);
   const std::vector<Matrix34d> two(inst.P.begin(), inst.P.begin() + 2);
