@@ -502,6 +502,16 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   const Eigen::Vector3d pi =
       -llt.solve(Eigen::Vector3d(best.witness(5), best.witness(6), best.witness(7)));
   FinishDaqResult(P, H, omega, pi, options.refine, &result);
+  {
+    const DiacBox initial = DiacBoxFromIntrinsics(options.bounds);
+    DiacBox inner = initial;
+    inner.lo.array() += options.min_box_width;
+    inner.hi.array() -= options.min_box_width;
+    result.at_bounds = !inner.Contains(result.omega);
+    if (result.at_bounds) {
+      result.message += "; the DIAC found is at the bounds of the search (widen them)";
+    }
+  }
   result.time_s = timer.ElapsedSeconds();
   return result;
 }

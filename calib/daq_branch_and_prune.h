@@ -139,6 +139,9 @@ struct DaqBranchAndPruneResult {
   Eigen::Matrix3d omega = Eigen::Matrix3d::Zero();
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
   bool has_K = false;
+  // The (refined) omega is outside the initial box or within min_box_width of
+  // one of its faces: the bounds may have cut the search short (widen them).
+  bool at_bounds = false;
   // Cost (14) of the best witness before and after the refinement.
   double search_cost = 0.0;
   double cost = 0.0;

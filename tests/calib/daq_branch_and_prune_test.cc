@@ -61,6 +61,7 @@ TEST(DaqBranchAndPrune, NoiseFreeRecoversKWithAndWithoutChirality) {
           << r.message;
       // The search itself ends within its resolution of the truth.
       EXPECT_LT(r.search_cost, 1e-2);
+      EXPECT_FALSE(r.at_bounds);
       EXPECT_LT((r.K - inst.K).norm() / inst.K.norm(), 1e-6);
       EXPECT_LT(PlaneAngle(r.plane_at_infinity, inst.plane), 1e-6);
       EXPECT_LT(r.cost, 1e-9);
@@ -179,6 +180,19 @@ TEST(DaqBranchAndPrune, RefinementFromNearTheTruthReachesIt) {
     // The result's DAQ is rank 3, with the plane as its null vector.
     EXPECT_LT((r.daq * r.plane_at_infinity).norm(), 1e-9 * r.daq.norm());
   }
+}
+
+// The true focal length on the bounds' face: still found (a box whose face
+// holds the truth is only non-strictly feasible, and kept), and flagged.
+TEST(DaqBranchAndPrune, ADiacOnTheBoundsIsFoundAndFlagged) {
+  const NormalisedInstance inst = MakeInstance(5, 700);
+  DaqBranchAndPruneOptions o;
+  o.bounds.focal_min = inst.K(0, 0);  // omega11 >= fx^2 (= the truth, zero skew and u)
+  const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P, o);
+  ASSERT_TRUE(r.usable()) << r.message;
+  EXPECT_LT((r.K - inst.K).norm() / inst.K.norm(), 1e-6);
+  EXPECT_TRUE(r.at_bounds);
+  EXPECT_NE(r.message.find("at the bounds"), std::string::npos) << r.message;
 }
 
 TEST(DaqBranchAndPrune, FewerThanThreeViewsIsInvalidInput) {
