@@ -117,12 +117,28 @@ struct DaqProjectionResidual {
   Matrix34d P_;
 };
 
+// A view's GEV problem (10) over a box: the bracket [lo, hi] of its maximum
+// (hi proven infeasible: the bound of (11)) and the witness x attaining lo.
+struct GevBracket {
+  bool solved = false;
+  double lo = -kInf, hi = kInf;
+  Eigen::VectorXd x;
+};
+
 struct EvaluatedBox {
   DiacBox box;
-  std::vector<double> lambda;  // GEV bounds of views 1..n-1 (inf: none)
+  std::vector<GevBracket> gev;  // views 1..n-1; hi = inf: no bound
   Eigen::VectorXd witness;
   double cost = kInf;
 };
+
+bool InBox(const DiacBox& box, const Eigen::VectorXd& x) {
+  if (x.size() < kOmegaVars) return false;
+  for (int k = 0; k < kOmegaVars; ++k) {
+    if (!(x(k) >= box.lo(k) && x(k) <= box.hi(k))) return false;
+  }
+  return true;
+}
 
 struct ByCost {
   bool operator()(const EvaluatedBox& a, const EvaluatedBox& b) const { return a.cost > b.cost; }
@@ -166,19 +182,29 @@ class BranchAndPrune {
     }
   }
 
-  // Steps 1 and 2 of the pruning test for `box`; false if it is discarded.
-  bool Evaluate(const DiacBox& box, const std::vector<double>& parent_lambda, EvaluatedBox* out) {
+  // Steps 1 and 2 of the pruning test for `box` (a half of `parent`, or the
+  // initial box: parent null); false if it is discarded.
+  bool Evaluate(const DiacBox& box, const EvaluatedBox* parent, EvaluatedBox* out) {
     ++result_->boxes_evaluated;
     Timer timer;
     out->box = box;
-    out->lambda.assign(parent_lambda.size(), kInf);
+    out->gev.assign(gev_A_.size(), GevBracket());
     SdpModel gev_model(kOmegaVars);
     gev_model.AddLmi(omega_);  // omega > 0
     AddBoxBounds(box, &gev_model);
     for (size_t v = 0; v < gev_A_.size(); ++v) {
+      const GevBracket* pg = parent != nullptr ? &parent->gev[v] : nullptr;
+      // The box is inside its parent, so its maximum is at most the parent's
+      // (below pg->hi); if the parent's witness is in the box, it is at least
+      // pg->lo: the parent's bracket is the box's, no SDP needed.
+      if (pg != nullptr && pg->solved && InBox(box, pg->x)) {
+        out->gev[v] = *pg;
+        ++result_->gev_reused;
+        continue;
+      }
       GevOptions g;
       g.lambda_lower = 0.0;
-      g.lambda_upper = std::isfinite(parent_lambda[v]) ? parent_lambda[v] : 1.0;
+      g.lambda_upper = pg != nullptr && std::isfinite(pg->hi) ? pg->hi : 1.0;
       g.tolerance = options_.gev_tolerance;
       const GevResult r = MaximizeMinGeneralizedEigenvalue(gev_model, gev_A_[v], gev_B_[v], g);
       ++result_->gev_problems;
@@ -190,21 +216,27 @@ class BranchAndPrune {
       }
       // Solved: the proven-infeasible end bounds the GEV maximum. Otherwise
       // no bound (LMI (11) of this view is left out: only less pruning).
-      if (r.status == GevStatus::kSolved) out->lambda[v] = r.lambda_upper;
+      if (r.status == GevStatus::kSolved) {
+        out->gev[v].solved = true;
+        out->gev[v].lo = r.lambda;
+        out->gev[v].hi = r.lambda_upper;
+        out->gev[v].x = r.x;
+      }
     }
     result_->gev_seconds += timer.ElapsedSeconds();
     timer.Restart();
     const int nv = options_.use_chirality ? 9 : 8;
     SdpModel m(nv);
     m.AddLmi(omega_);
-    for (size_t v = 0; v < out->lambda.size(); ++v) {
-      if (!std::isfinite(out->lambda[v])) continue;
+    for (size_t v = 0; v < out->gev.size(); ++v) {
+      const double lambda = out->gev[v].hi;
+      if (!std::isfinite(lambda)) continue;
       // (11): [omega, [omega n] P_i'; P_i [omega; n'], lambda_i omega] >= 0.
       AffineMatrix L(6);
       for (int r = 0; r < 3; ++r) {
         for (int s = r; s < 3; ++s) {
           L.Set(r, s, omega_(r, s));
-          L.Set(3 + r, 3 + s, out->lambda[v] * omega_(r, s));
+          L.Set(3 + r, 3 + s, lambda * omega_(r, s));
         }
         for (int s = 0; s < 3; ++s) L.Set(r, 3 + s, lmi11_offdiag_[v][3 * r + s]);
       }
@@ -408,8 +440,8 @@ DaqBoxTest TestDaqBox(const std::vector<Matrix34d>& P, const DiacBox& box,
   BranchAndPrune bp(P, options, &counts);
   EvaluatedBox e;
   DaqBoxTest out;
-  out.alive = bp.Evaluate(box, std::vector<double>(P.size() - 1, kInf), &e);
-  out.lambda_bounds = e.lambda;
+  out.alive = bp.Evaluate(box, nullptr, &e);
+  for (const GevBracket& g : e.gev) out.lambda_bounds.push_back(g.hi);
   out.witness = e.witness;
   out.cost = e.cost;
   return out;
@@ -440,8 +472,7 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     alive.push(std::move(b));
   };
   EvaluatedBox root;
-  if (!bp.Evaluate(DiacBoxFromIntrinsics(options.bounds), std::vector<double>(n - 1, kInf),
-                   &root)) {
+  if (!bp.Evaluate(DiacBoxFromIntrinsics(options.bounds), nullptr, &root)) {
     result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;
     result.message = "the LMIs are infeasible over the whole initial box";
     result.time_s = timer.ElapsedSeconds();
@@ -480,7 +511,7 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     b.lo(k) = mid;
     for (const DiacBox& child : {a, b}) {
       EvaluatedBox e;
-      if (bp.Evaluate(child, top.lambda, &e)) keep(std::move(e));
+      if (bp.Evaluate(child, &top, &e)) keep(std::move(e));
     }
   }
   if (!stopped) {

@@ -41,7 +41,9 @@
 //     infeasible (GevResult::lambda_upper), not its feasible end: an upper
 //     bound keeps (11) feasible at the true DAQ whatever the bisection's
 //     tolerance. A child box's GEV maximum is at most its parent's, so the
-//     parent's bound starts the child's bracket.
+//     parent's bound starts the child's bracket; and when the parent's GEV
+//     witness lies in the child, the child's maximum is within the parent's
+//     bracket, which is taken over without solving anything.
 //   - A box is discarded only when the feasibility problem's optimal margin
 //     is below -prune_margin (infeasible even non-strictly, beyond rounding):
 //     an undetermined test keeps the box, so no box holding a solution is
@@ -151,6 +153,9 @@ struct DaqBranchAndPruneResult {
   int boxes_evaluated = 0;
   int boxes_discarded = 0;
   int gev_problems = 0;
+  // GEV brackets taken over from the parent box: its witness lies in the
+  // child, so the child's maximum is in the parent's bracket (no SDP).
+  int gev_reused = 0;
   int feasibility_problems = 0;
   int sdp_iterations = 0;
   double time_s = 0.0;
@@ -183,8 +188,8 @@ bool DaqFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P, Eig
 
 // One box's pruning test (steps 1 and 2 above) for cameras already in the
 // search's frame (DaqFrame), without a parent's GEV bounds: whether the box is
-// kept, the GEV bounds of views 2..n (inf where none was proven; empty if the
-// box was discarded at step 1), the feasibility witness (omega's five
+// kept, the GEV bounds of views 2..n (inf where none was proven, e.g. after
+// the box was discarded at step 1), the feasibility witness (omega's five
 // entries, n, and s with chirality) and its cost (14).
 struct DaqBoxTest {
   bool alive = false;

@@ -231,7 +231,8 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     plane_message = StrCat("branch-and-prune DAQ search: ",
                            DaqBranchAndPruneStatusToString(daq.status), ": ", daq.message, "; ",
                            daq.boxes_evaluated, " boxes (", daq.boxes_discarded, " discarded), ",
-                           daq.gev_problems, " GEV and ", daq.feasibility_problems,
+                           daq.gev_problems, " GEV (", daq.gev_reused, " more taken from the "
+                           "parent box) and ", daq.feasibility_problems,
                            " feasibility problems, cost (14) ", daq.search_cost, " -> ", daq.cost);
     result.stages.push_back({"daq_branch_and_prune", timer.ElapsedSeconds(), plane_message});
     if (!daq.usable()) {
