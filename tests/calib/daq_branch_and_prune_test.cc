@@ -195,6 +195,35 @@ TEST(DaqBranchAndPrune, ADiacOnTheBoundsIsFoundAndFlagged) {
   EXPECT_NE(r.message.find("at the bounds"), std::string::npos) << r.message;
 }
 
+// The initial box holds the DIAC of every K within the bounds (interval
+// arithmetic on omega = K K').
+TEST(DaqBranchAndPrune, InitialBoxHoldsEveryDiacWithinTheBounds) {
+  IntrinsicsBounds b;
+  b.focal_min = 0.5;
+  b.focal_max = 2.5;
+  b.skew_max = 0.05;
+  b.principal_point_max = 0.2;
+  const DiacBox box = DiacBoxFromIntrinsics(b);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> f(b.focal_min, b.focal_max), s(-b.skew_max, b.skew_max),
+      p(-b.principal_point_max, b.principal_point_max);
+  for (int t = 0; t < 2000; ++t) {
+    Eigen::Matrix3d K;
+    // Corners of the bounds too (every 4th draw).
+    const bool corner = t % 4 == 0;
+    const double fx = corner ? (t % 8 ? b.focal_max : b.focal_min) : f(rng);
+    const double fy = corner ? b.focal_max : f(rng);
+    const double sk = corner ? b.skew_max : s(rng);
+    const double u = corner ? b.principal_point_max : p(rng);
+    const double v = corner ? (t % 16 ? b.principal_point_max : -b.principal_point_max) : p(rng);
+    K << fx, sk, u, 0, fy, v, 0, 0, 1;
+    EXPECT_TRUE(box.Contains(K * K.transpose())) << K;
+  }
+  IntrinsicsBounds bad = b;
+  bad.focal_max = bad.focal_min;
+  EXPECT_FALSE(bad.Check());
+}
+
 TEST(DaqBranchAndPrune, FewerThanThreeViewsIsInvalidInput) {
   const NormalisedInstance inst = MakeInstance(4, 7);
   const std::vector<Matrix34d> two(inst.P.begin(), inst.P.begin() + 2);
