@@ -20,6 +20,9 @@
 //   [--json PATH] [--samples PATH]   (samples: one row per trial and method)
 //   [--translation_perturbation R] (generator's, default 0.1)
 //   [--transform_magnitude M] (random projective transform, default 0.5)
+//   [--protocol quarch|daq] (daq: the DAQ paper's scenes, UseDaqPaperProtocol;
+//   the JSON's daq_success_rate is that paper's criterion, focal lengths and
+//   principal point within 20 % and |skew| < 20 px, for every protocol)
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -75,7 +78,7 @@ std::string Num(double v) {
 }
 
 struct Sample {
-  bool ok = false, success = false, same = false;
+  bool ok = false, success = false, same = false, daq_success = false;
   double err3d = 0, err3d_vs_fit = 0, df = 0, dpp = 0, seconds = 0;
   std::map<std::string, double> stage_seconds;
 };
@@ -90,6 +93,7 @@ int Run(int argc, char** argv) {
   double translation_perturbation = SyntheticSceneOptions().translation_perturbation;
   double transform_magnitude = 0.5;
   std::string json_path, samples_path;
+  bool daq_protocol = false;
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") {
@@ -110,6 +114,12 @@ int Run(int argc, char** argv) {
       translation_perturbation = std::stod(v);
     } else if (k == "--transform_magnitude") {
       transform_magnitude = std::stod(v);
+    } else if (k == "--protocol") {
+      if (v != "quarch" && v != "daq") {
+        std::fprintf(stderr, "--protocol: quarch or daq, not %s\n", v.c_str());
+        return 1;
+      }
+      daq_protocol = v == "daq";
     } else if (k == "--samples") {
       samples_path = v;
     } else {
@@ -139,14 +149,15 @@ int Run(int argc, char** argv) {
   bool first_row = true, first_sample = true;
   int name_width = 18;
   for (const auto& m : methods) name_width = std::max(name_width, static_cast<int>(m.size()));
-  std::printf("%-*s %5s %5s %6s %8s %9s %12s %12s %10s\n", name_width, "method", "views", "noise", "trials",
-              "success", "same_min", "med_err3d", "med_vs_fit", "med_time_s");
+  std::printf("%-*s %5s %5s %6s %8s %9s %12s %12s %10s %8s\n", name_width, "method", "views",
+              "noise", "trials", "success", "same_min", "med_err3d", "med_vs_fit", "med_time_s",
+              "daq_succ");
   for (const int nv : views) {
     for (const double sigma : noise) {
       std::vector<std::vector<Sample>> all(ms.size());
       for (int t = 0; t < trials; ++t) {
         const SyntheticProjectiveInstance inst = MakeSyntheticProjectiveInstance(
-            nv, sigma, seed, t, translation_perturbation, transform_magnitude);
+            nv, sigma, seed, t, translation_perturbation, transform_magnitude, daq_protocol);
         if (!inst.ok) continue;
         const SyntheticScene& scene = inst.scene;
         const ProjectiveReconstruction& rec = inst.rec;
@@ -177,6 +188,13 @@ int Run(int argc, char** argv) {
             s.err3d = AlignedRms(X, truth);
             s.err3d_vs_fit = AlignedRms(X, fit);
             s.success = s.err3d < 0.02;
+            // The DAQ paper's criterion: focal lengths and principal point
+            // within 20 %, |skew| < 20 px.
+            const Eigen::Matrix3d& Kt = scene.K;
+            s.daq_success = std::abs(r.K(0, 0) / Kt(0, 0) - 1) < 0.2 &&
+                            std::abs(r.K(1, 1) / Kt(1, 1) - 1) < 0.2 &&
+                            std::abs(r.K(0, 2) / Kt(0, 2) - 1) < 0.2 &&
+                            std::abs(r.K(1, 2) / Kt(1, 2) - 1) < 0.2 && std::abs(r.K(0, 1)) < 20;
             s.same = ref.success() && AlignedRms(X, Cloud(ref.metric_points)) < 1e-3;
             s.df = std::abs(r.K(0, 0) - scene.K(0, 0)) + std::abs(r.K(1, 1) - scene.K(1, 1));
             s.dpp = std::abs(r.K(0, 2) - scene.K(0, 2)) + std::abs(r.K(1, 2) - scene.K(1, 2));
@@ -205,12 +223,13 @@ int Run(int argc, char** argv) {
       for (size_t m = 0; m < ms.size(); ++m) {
         const auto& v = all[m];
         const int n = static_cast<int>(v.size());
-        int succ = 0, same = 0;
+        int succ = 0, same = 0, daq_succ = 0;
         std::vector<double> e3, ef, df, dpp, tm;
         std::map<std::string, std::vector<double>> stages;
         for (const auto& s : v) {
           succ += s.success;
           same += s.same;
+          daq_succ += s.daq_success;
           e3.push_back(s.err3d);
           ef.push_back(s.err3d_vs_fit);
           df.push_back(s.df);
@@ -219,14 +238,16 @@ int Run(int argc, char** argv) {
           for (const auto& [k, sec] : s.stage_seconds) stages[k].push_back(sec);
         }
         const double sr = n ? double(succ) / n : 0, smr = n ? double(same) / n : 0;
-        std::printf("%-*s %5d %5.2f %6d %8.3f %9.3f %12.3g %12.3g %10.4f\n", name_width,
-                    methods[m].c_str(),
-                    nv, sigma, n, sr, smr, Median(e3), Median(ef), Median(tm));
+        std::printf("%-*s %5d %5.2f %6d %8.3f %9.3f %12.3g %12.3g %10.4f %8.3f\n", name_width,
+                    methods[m].c_str(), nv, sigma, n, sr, smr, Median(e3), Median(ef), Median(tm),
+                    n ? double(daq_succ) / n : 0.0);
         if (!first_row) json << ",\n";
         first_row = false;
         json << "{\"method\": \"" << methods[m] << "\", \"views\": " << nv
              << ", \"noise\": " << sigma << ", \"trials\": " << n << ", \"success_rate\": " << sr
-             << ", \"same_minimum_rate\": " << smr << ", \"median_err3d\": " << Num(Median(e3))
+             << ", \"same_minimum_rate\": " << smr
+             << ", \"daq_success_rate\": " << (n ? double(daq_succ) / n : 0)
+             << ", \"median_err3d\": " << Num(Median(e3))
              << ", \"median_err3d_vs_fit\": " << Num(Median(ef))
              << ", \"median_focal_err\": " << Num(Median(df))
              << ", \"median_pp_err\": " << Num(Median(dpp)) << ", \"median_time_s\": " << Num(Median(tm))

@@ -37,15 +37,32 @@ inline uint64_t SyntheticTrialSeed(uint64_t seed, int views, double sigma, int t
          trial;
 }
 
+// The DAQ branch-and-prune paper's protocol (Habed et al., CVPR 2014, Sec.
+// 5): 120 points in a sphere of radius 100, cameras 280 +- 75 units away
+// facing it, consecutive rotations of at most 90 degrees about an axis near
+// the centre (sampled in [0, 90]; centres moved by up to 10 units), f = 300,
+// principal point (128, 128) in 256 x 256 images. Applied to the QUARCH
+// protocol's options (the rest: noise, seed, views).
+inline void UseDaqPaperProtocol(SyntheticSceneOptions* so) {
+  so->num_points = 120;
+  so->sphere_radius = 100.0;
+  so->min_distance = 205.0;
+  so->max_distance = 355.0;
+  so->min_rotation_deg = 0.0;
+  so->max_rotation_deg = 90.0;
+  so->translation_perturbation = 10.0;
+}
+
 inline SyntheticProjectiveInstance MakeSyntheticProjectiveInstance(
     int views, double sigma, uint64_t seed, int trial, double translation_perturbation = 0.1,
-    double transform_magnitude = 0.5) {
+    double transform_magnitude = 0.5, bool daq_paper_protocol = false) {
   SyntheticProjectiveInstance inst;
   SyntheticSceneOptions so;
   so.num_views = views;
   so.num_points = 500;
   so.pixel_noise = sigma;
   so.translation_perturbation = translation_perturbation;
+  if (daq_paper_protocol) UseDaqPaperProtocol(&so);
   so.seed = SyntheticTrialSeed(seed, views, sigma, trial);
   inst.scene = GenerateSyntheticScene(so);
   const SyntheticScene& scene = inst.scene;
