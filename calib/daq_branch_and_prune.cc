@@ -281,8 +281,8 @@ class BranchAndPrune {
 };
 
 // The search's stopping rules (each names why it stopped).
-bool ReachedCostTolerance(const EvaluatedBox& best, const DaqBranchAndPruneOptions& o) {
-  return best.cost <= o.cost_tolerance;
+bool ReachedCostTolerance(double cost, const DaqBranchAndPruneOptions& o) {
+  return cost <= o.cost_tolerance;
 }
 bool ReachedResolution(const EvaluatedBox& best, const DaqBranchAndPruneOptions& o) {
   return MaxWidth(best.box) <= o.min_box_width;
@@ -466,9 +466,36 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   }
   BranchAndPrune bp(P, options, &result);
   std::priority_queue<EvaluatedBox, std::vector<EvaluatedBox>, ByCost> alive;
+  // The best witness by its own cost (14), and the best candidate after the
+  // refinement: each new best witness is refined, and a refined cost at most
+  // cost_tolerance ends the search (the cost is >= 0, so that is a global
+  // optimum within the tolerance).
   EvaluatedBox best;
+  struct Candidate {
+    Eigen::Matrix3d omega = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d pi = Eigen::Vector3d::Zero();
+    double cost = kInf;
+    DiacBox box;
+  } candidate;
   auto keep = [&](EvaluatedBox&& b) {
-    if (b.cost < best.cost || best.witness.size() == 0) best = b;
+    if (b.cost < best.cost) {
+      best = b;
+      const Eigen::Matrix3d w = OmegaFromVector(b.witness);
+      Eigen::LLT<Eigen::Matrix3d> llt(w);
+      if (llt.info() == Eigen::Success) {
+        Candidate c;
+        c.omega = w;
+        c.pi = -llt.solve(Eigen::Vector3d(b.witness(5), b.witness(6), b.witness(7)));
+        c.box = b.box;
+        if (options.refine) {
+          Timer refine_timer;
+          Refine(P, &c.omega, &c.pi);
+          result.refine_seconds += refine_timer.ElapsedSeconds();
+        }
+        c.cost = DaqProjectionCost(P, RankThreeDaq(c.omega, c.pi));
+        if (c.cost < candidate.cost) candidate = c;
+      }
+    }
     alive.push(std::move(b));
   };
   EvaluatedBox root;
@@ -479,29 +506,35 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     return result;
   }
   keep(std::move(root));
+  int leaves = 0;
   bool stopped = false;
   while (!alive.empty()) {
-    const EvaluatedBox top = alive.top();
-    if (ReachedCostTolerance(top, options)) {
+    if (ReachedCostTolerance(candidate.cost, options)) {
       result.status = DaqBranchAndPruneStatus::kConverged;
-      result.message = StrCat("cost ", top.cost, " <= ", options.cost_tolerance);
-      stopped = true;
-      break;
-    }
-    if (ReachedResolution(top, options)) {
-      result.status = DaqBranchAndPruneStatus::kResolved;
-      result.message = StrCat("the lowest-cost box is narrower than ", options.min_box_width);
+      result.message = StrCat("cost ", candidate.cost, " <= ", options.cost_tolerance);
       stopped = true;
       break;
     }
     if (ReachedBudget(result, options)) {
       result.status = DaqBranchAndPruneStatus::kBudgetExhausted;
       result.message = StrCat(result.boxes_evaluated, " boxes evaluated (max_boxes ",
-                              options.max_boxes, ")");
+                              options.max_boxes, "), ", alive.size(), " still alive");
       stopped = true;
       break;
     }
+    const EvaluatedBox top = alive.top();
     alive.pop();
+    if (ReachedResolution(top, options)) {
+      ++leaves;  // not split again; its witness was a candidate
+      if (!options.exhaustive) {
+        result.status = DaqBranchAndPruneStatus::kResolved;
+        result.message = StrCat("the lowest-cost alive box is narrower than ",
+                                options.min_box_width, " (", alive.size(), " others alive)");
+        stopped = true;
+        break;
+      }
+      continue;
+    }
     // Split across the widest entry (Sec. 4).
     int k = 0;
     (top.box.hi - top.box.lo).maxCoeff(&k);
@@ -514,25 +547,26 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
       if (bp.Evaluate(child, &top, &e)) keep(std::move(e));
     }
   }
+  result.boxes_at_resolution = leaves;
   if (!stopped) {
-    result.status = DaqBranchAndPruneStatus::kExhausted;
-    result.message = "every box was discarded; the best witness of an earlier box is returned";
+    result.status =
+        leaves > 0 ? DaqBranchAndPruneStatus::kResolved : DaqBranchAndPruneStatus::kExhausted;
+    result.message = leaves > 0 ? StrCat("every box discarded or narrower than ",
+                                         options.min_box_width, " (", leaves, " of those)")
+                                : "every box was discarded; the best witness of an earlier box";
   }
-  result.box = best.box;
   result.search_cost = best.cost;
-  result.cost = best.cost;
-  const Eigen::Matrix3d omega = OmegaFromVector(best.witness);
-  Eigen::LLT<Eigen::Matrix3d> llt(omega);
-  if (llt.info() != Eigen::Success) {
-    // The witnesses' omega is inside omega > 0's closure only: no usable DAQ.
+  if (!std::isfinite(candidate.cost)) {
+    // No witness had a positive-definite omega (only its closure): no DAQ.
     result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;
     result.message = "no witness with a positive-definite DIAC";
     result.time_s = timer.ElapsedSeconds();
     return result;
   }
-  const Eigen::Vector3d pi =
-      -llt.solve(Eigen::Vector3d(best.witness(5), best.witness(6), best.witness(7)));
-  FinishDaqResult(P, H, omega, pi, options.refine, &result);
+  result.box = candidate.box;
+  const Eigen::Matrix3d omega = candidate.omega;
+  const Eigen::Vector3d pi = candidate.pi;
+  FinishDaqResult(P, H, omega, pi, /*refine=*/false, &result);
   {
     const DiacBox initial = DiacBoxFromIntrinsics(options.bounds);
     DiacBox inner = initial;

@@ -21,14 +21,18 @@
 //      is discarded; otherwise it is alive, ranked by the cost (14) of the
 //      rank-3 DAQ [omega n; n' n'omega^-1 n] of its feasibility witness.
 // Best first: the alive box of lowest cost is split in two across its widest
-// entry (Sec. 4). The search stops when a witness's cost (14) is at most
-// `cost_tolerance` (the paper's stopping rule), when the lowest-cost alive
-// box is narrower than `min_box_width` in every entry (the search's
-// resolution: with noisy cameras the cost never reaches 0), when no box is
-// left, or at the box budget; the best witness found is then refined by Levenberg-
-// Marquardt on the DAQ projection error (the paper's Sec. 5: the normalised
-// residuals P_i Omega P_i' / ||.|| - omega / ||omega|| of views 2..n, over
-// omega and the plane at infinity, Omega rank 3 by construction).
+// entry (Sec. 4); each new best witness is refined by Levenberg-Marquardt on
+// the DAQ projection error (the paper's Sec. 5: the normalised residuals
+// P_i Omega P_i' / ||.|| - omega / ||omega|| of views 2..n, over omega and the
+// plane at infinity, Omega rank 3 by construction). The search stops when a
+// refined cost (14) is at most `cost_tolerance` (the paper's rule: the cost
+// is >= 0, so that is a global optimum within the tolerance, as with exact
+// cameras), when the lowest-cost alive box is narrower than `min_box_width`
+// in every entry (the resolution stop; with `exhaustive`, such boxes are set
+// aside and the search goes on until no box is left to split: every box
+// discarded or at the resolution, the paper's termination when the cost
+// tolerance is not reached), or at the box budget. The best refined
+// candidate is returned.
 //
 // Deviations from the paper, and why:
 //   - (10)'s matrices share the null vector q (both sides are congruences by
@@ -48,9 +52,16 @@
 //     is below -prune_margin (infeasible even non-strictly, beyond rounding):
 //     an undetermined test keeps the box, so no box holding a solution is
 //     lost to the solver's accuracy.
-//   - The resolution stop (above): the paper's only stopping rule is a cost
-//     within epsilon of the global optimum, which noisy cameras never reach
-//     (the optimum is unknown and > 0).
+//   - Boxes narrower than min_box_width are not split (the paper stops
+//     "when the bounds on omega are tight enough"). With noisy cameras no
+//     refined cost reaches the tolerance, and the exhaustive search to that
+//     resolution takes 10^4 boxes and more at 5 views (~10 s); by default
+//     the search stops instead when the lowest-cost alive box reaches the
+//     resolution (not a proof of global optimality: the witnesses' costs
+//     only rank the boxes, and the best refined candidate so far is
+//     returned).
+//   - Each new best witness is refined during the search (not only the final
+//     one), so that the cost tolerance can stop it.
 //
 // The cameras are taken as sign-corrected (Nister's signatures applied, e.g.
 // by CorrectSigns): (13) is written with zeta_i zeta_i+1 = +1. They should be
@@ -91,11 +102,15 @@ struct DaqBranchAndPruneOptions {
   // Add Omega >= 0 and the chirality/rotation LMIs (13) of consecutive views
   // (valid when consecutive views are less than 90 degrees apart).
   bool use_chirality = true;  // default true
-  // Stop when a witness has cost (14) at most this.
+  // Stop when a refined witness has cost (14) at most this.
   double cost_tolerance = 1e-6;
-  // The search's resolution: it stops when the lowest-cost alive box is
-  // narrower than this in every entry of omega.
+  // The search's resolution: boxes narrower than this in every entry of
+  // omega are not split; the search stops when the lowest-cost alive box is
+  // that narrow, unless `exhaustive`.
   double min_box_width = 1e-3;
+  // Go on until every box is discarded or at min_box_width (the paper's
+  // exhaustive search; much slower with noisy cameras).
+  bool exhaustive = false;  // default false
   // The budget of boxes evaluated (each: n - 1 GEV problems and one
   // feasibility problem).
   int max_boxes = 20000;
@@ -104,18 +119,19 @@ struct DaqBranchAndPruneOptions {
   double gev_tolerance = 1e-3;
   // A box is discarded when its feasibility margin is below -prune_margin.
   double prune_margin = 1e-7;
-  // Refine the best witness by LM on the DAQ projection error.
+  // Refine each new best witness by LM on the DAQ projection error.
   bool refine = true;  // default true
   bool Check() const;
 };
 
 enum class DaqBranchAndPruneStatus {
-  kConverged,        // a witness reached cost_tolerance (then refined)
-  kResolved,         // the lowest-cost alive box reached min_box_width: its
-                     // witness (refined)
+  kConverged,        // a refined witness reached cost_tolerance
+  kResolved,         // the lowest-cost alive box reached min_box_width
+                     // (exhaustive: every box discarded or there): the best
+                     // refined witness
   kExhausted,        // every box was discarded after the first: the best
-                     // witness of an earlier, larger box (refined)
-  kBudgetExhausted,  // max_boxes reached first: the best witness so far
+                     // refined witness of an earlier, larger box
+  kBudgetExhausted,  // max_boxes reached first: the best refined witness so far
   kNoFeasibleBox,    // the initial box was discarded: no rank-3 DAQ (with
                      // the chirality, if used) has its DIAC within the bounds
   kInvalidInput,     // fewer than 3 views, or P_1's frame cannot be formed
@@ -144,14 +160,16 @@ struct DaqBranchAndPruneResult {
   // The (refined) omega is outside the initial box or within min_box_width of
   // one of its faces: the bounds may have cut the search short (widen them).
   bool at_bounds = false;
-  // Cost (14) of the best witness before and after the refinement.
+  // Cost (14) of the best witness of the search, and of the result (the best
+  // refined witness).
   double search_cost = 0.0;
   double cost = 0.0;
-  // The best witness's box.
+  // The box of the result's witness.
   DiacBox box;
   // Work done.
   int boxes_evaluated = 0;
   int boxes_discarded = 0;
+  int boxes_at_resolution = 0;  // alive boxes narrower than min_box_width
   int gev_problems = 0;
   // GEV brackets taken over from the parent box: its witness lies in the
   // child, so the child's maximum is in the parent's bracket (no SDP).

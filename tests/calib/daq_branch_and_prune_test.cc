@@ -59,8 +59,6 @@ TEST(DaqBranchAndPrune, NoiseFreeRecoversKWithAndWithoutChirality) {
       EXPECT_TRUE(r.status == DaqBranchAndPruneStatus::kConverged ||
                   r.status == DaqBranchAndPruneStatus::kResolved)
           << r.message;
-      // The search itself ends within its resolution of the truth.
-      EXPECT_LT(r.search_cost, 1e-2);
       EXPECT_FALSE(r.at_bounds);
       EXPECT_LT((r.K - inst.K).norm() / inst.K.norm(), 1e-6);
       EXPECT_LT(PlaneAngle(r.plane_at_infinity, inst.plane), 1e-6);
@@ -91,6 +89,31 @@ FrameTruth TruthInFrame(const NormalisedInstance& inst) {
     EXPECT_LT((A - t.lambda.back() * omega).norm(), 1e-9 * A.norm());  // (3)
   }
   return t;
+}
+
+// The search alone (no refinement, so that no cost reaches the tolerance):
+// exhaustive to a resolution of 0.01, its best witness is the truth's within
+// that resolution, with and without chirality; the default stop (the
+// lowest-cost box at the resolution) gets there too.
+TEST(DaqBranchAndPrune, TheSearchAloneEndsNearTheTruth) {
+  for (bool exhaustive : {true, false}) {
+    for (bool chirality : {true, false}) {
+      const NormalisedInstance inst = MakeInstance(5, 101);
+      DaqBranchAndPruneOptions o;
+      o.refine = false;
+      o.min_box_width = 1e-2;
+      o.exhaustive = exhaustive;
+      o.use_chirality = chirality;
+      const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P, o);
+      ASSERT_EQ(r.status, DaqBranchAndPruneStatus::kResolved) << r.message;
+      ASSERT_TRUE(r.has_K);
+      EXPECT_LT((r.K - inst.K).norm() / inst.K.norm(), 1e-2);
+      EXPECT_LT(r.cost, 1e-2);
+      EXPECT_GT(r.boxes_discarded, 0);
+      EXPECT_GT(r.boxes_evaluated, 50);  // 79 (default stop) and ~1500 (exhaustive)
+      if (exhaustive) EXPECT_GT(r.boxes_at_resolution, 1);
+    }
+  }
 }
 
 TEST(DaqBranchAndPrune, TheTruthSatisfiesTheProjectionEquationsAndHasZeroCost) {
