@@ -125,6 +125,9 @@ void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOption
                             "the search's resolution in the entries of the DIAC");
   manager->AddDefaultOption("DaqBranchAndPrune.max_boxes", &options->max_boxes,
                             "the budget of boxes evaluated");
+  manager->AddDefaultOption("DaqBranchAndPrune.exhaustive", &options->exhaustive,
+                            "go on until every box is discarded or at min_box_width (1/0; "
+                            "default: stop when the lowest-cost box reaches it)");
 }
 
 std::vector<std::pair<int, int>> MaximumSpanningTree(
