@@ -130,6 +130,10 @@ struct EvaluatedBox {
   std::vector<GevBracket> gev;  // views 1..n-1; hi = inf: no bound
   Eigen::VectorXd witness;
   double cost = kInf;
+  double margin = 0.0;
+  double margin_upper = 0.0;
+  FeasibilityStatus feasibility = FeasibilityStatus::kUndetermined;
+  SdpStatus sdp_status = SdpStatus::kNumericalError;
 };
 
 bool InBox(const DiacBox& box, const Eigen::VectorXd& x) {
@@ -251,13 +255,25 @@ class BranchAndPrune {
     ++result_->feasibility_problems;
     result_->sdp_iterations += f.sdp.iterations;
     result_->feasibility_seconds += timer.ElapsedSeconds();
-    if (f.status == FeasibilityStatus::kNotStrictlyFeasible && f.margin < -options_.prune_margin) {
+    out->margin = f.margin;
+    out->feasibility = f.status;
+    out->sdp_status = f.sdp.status;
+    out->margin_upper = -f.sdp.dual_objective;  // the margin problem minimises -t
+    if (Infeasible(f)) {
       ++result_->boxes_discarded;
       return false;
     }
     out->witness = f.x;
     out->cost = WitnessCost(f.x);
     return true;
+  }
+
+  // Whether the feasibility problem proves the box's LMIs infeasible: solved,
+  // with an optimal margin below -prune_margin. (A margin problem that ends
+  // at reduced accuracy is undetermined and keeps the box, even with a
+  // clearly negative margin; see the header's "Left".)
+  bool Infeasible(const FeasibilityResult& f) const {
+    return f.status == FeasibilityStatus::kNotStrictlyFeasible && f.margin < -options_.prune_margin;
   }
 
   // The cost (14) of the witness's rank-3 DAQ (inf if its omega is not
@@ -444,6 +460,10 @@ DaqBoxTest TestDaqBox(const std::vector<Matrix34d>& P, const DiacBox& box,
   for (const GevBracket& g : e.gev) out.lambda_bounds.push_back(g.hi);
   out.witness = e.witness;
   out.cost = e.cost;
+  out.margin = e.margin;
+  out.margin_upper = e.margin_upper;
+  out.feasibility = FeasibilityStatusToString(e.feasibility);
+  out.sdp_status = SdpStatusToString(e.sdp_status);
   return out;
 }
 

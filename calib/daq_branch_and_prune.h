@@ -52,6 +52,16 @@
 //     is below -prune_margin (infeasible even non-strictly, beyond rounding):
 //     an undetermined test keeps the box, so no box holding a solution is
 //     lost to the solver's accuracy.
+//
+// Left (measured, not yet resolved): with noisy cameras the LMIs of small
+// boxes around the true DIAC are infeasible by normalised margins ~1e-2,
+// and many of those margin problems end at reduced accuracy, so the boxes
+// are kept as undetermined. Pruning them too (the witness's margin and the
+// dual bound both below -1e-4) makes the search end as the paper's does,
+// every box discarded and the best refined witness returned, but with the
+// chirality LMIs it then finds no feasible box at all on some noisy
+// instances (the DAQ paper's protocol, 5 views, 0.5 px: 2 of 6 traced), and
+// it was 2-4x slower; not adopted.
 //   - Boxes narrower than min_box_width are not split (the paper stops
 //     "when the bounds on omega are tight enough"). With noisy cameras no
 //     refined cost reaches the tolerance, and the exhaustive search to that
@@ -117,7 +127,8 @@ struct DaqBranchAndPruneOptions {
   // Relative tolerance of the GEV bisections (the bound is their upper end,
   // so a looser tolerance only prunes less).
   double gev_tolerance = 1e-3;
-  // A box is discarded when its feasibility margin is below -prune_margin.
+  // A box is discarded when its feasibility margin is below -prune_margin
+  // (the margin problem solved).
   double prune_margin = 1e-7;
   // Refine each new best witness by LM on the DAQ projection error.
   bool refine = true;  // default true
@@ -214,6 +225,12 @@ struct DaqBoxTest {
   std::vector<double> lambda_bounds;
   Eigen::VectorXd witness;
   double cost = 0.0;
+  // The feasibility problem's margin (its witness's), the dual bound on
+  // it, its status and SDP status.
+  double margin = 0.0;
+  double margin_upper = 0.0;
+  std::string feasibility;
+  std::string sdp_status;
 };
 DaqBoxTest TestDaqBox(const std::vector<Matrix34d>& P, const DiacBox& box,
                       const DaqBranchAndPruneOptions& options = {});
