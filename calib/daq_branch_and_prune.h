@@ -110,8 +110,14 @@ DiacBox DiacBoxFromIntrinsics(const IntrinsicsBounds& bounds);
 struct DaqBranchAndPruneOptions {
   IntrinsicsBounds bounds;
   // Add Omega >= 0 and the chirality/rotation LMIs (13) of consecutive views
-  // (valid when consecutive views are less than 90 degrees apart).
-  bool use_chirality = true;  // default true
+  // (valid when consecutive views are less than 90 degrees apart; the
+  // paper's variant B). Default off: on quarch_benchmark's QUARCH protocol
+  // (rotations 20-60 degrees) both variants reach the same minimum as often
+  // (4-6 views, 0-2 px, 100 trials each), on the DAQ paper's protocol
+  // (rotations up to 90 degrees) the rank-3 test alone does better (1 px, 4-8
+  // views: K within 20 % in 94-100 % of the trials against 87-98 %) and in
+  // half the time.
+  bool use_chirality = false;  // default false
   // Stop when a refined witness has cost (14) at most this.
   double cost_tolerance = 1e-6;
   // The search's resolution: boxes narrower than this in every entry of

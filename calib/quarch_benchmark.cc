@@ -9,14 +9,14 @@
 // alignment, both clouds scaled to mean distance 1 from their centroid),
 // "same minimum" (the metric cloud within 1e-3 of the one the unconstrained LM
 // on (18) reaches when started at the true plane, same alignment; for
-// daq_branch_and_prune[_no_chirality], of the one its refinement on the DAQ
+// daq_branch_and_prune[_chirality], of the one its refinement on the DAQ
 // projection error reaches from the true plane and its linear DIAC), the 3D
 // error against the best projective fit of the reconstruction to the truth,
 // focal and principal point errors, per-stage times.
 //
 // quarch_benchmark --views 4,5,6 --noise 0,1,2 --trials 50
 //   --methods quarc_m,quarch_m,quarch_star_m,quarch_multistart --seed 1
-//   (also daq_branch_and_prune, daq_branch_and_prune_no_chirality)
+//   (also daq_branch_and_prune, daq_branch_and_prune_chirality)
 //   [--json PATH] [--samples PATH]   (samples: one row per trial and method)
 //   [--translation_perturbation R] (generator's, default 0.1)
 //   [--transform_magnitude M] (random projective transform, default 0.5)
@@ -127,17 +127,18 @@ int Run(int argc, char** argv) {
       return 1;
     }
   }
-  // Methods by name; daq_branch_and_prune_no_chirality: the second paper's
-  // search without the chirality LMIs (its variant A).
+  // Methods by name; daq_branch_and_prune is the second paper's search with
+  // the library's defaults (the rank-3 test alone, its variant A),
+  // daq_branch_and_prune_chirality adds the chirality LMIs (variant B).
   std::vector<SelfCalibrationOptions> ms;
   for (const auto& m : methods) {
     SelfCalibrationOptions o;
-    const bool no_chirality = m == "daq_branch_and_prune_no_chirality";
-    if (!SelfCalibrationMethodFromString(no_chirality ? "daq_branch_and_prune" : m, &o.method)) {
+    const bool chirality = m == "daq_branch_and_prune_chirality";
+    if (!SelfCalibrationMethodFromString(chirality ? "daq_branch_and_prune" : m, &o.method)) {
       std::fprintf(stderr, "unknown method %s\n", m.c_str());
       return 1;
     }
-    o.daq_branch_and_prune.use_chirality = !no_chirality;
+    if (chirality) o.daq_branch_and_prune.use_chirality = true;
     ms.push_back(o);
   }
   const bool any_daq = std::any_of(ms.begin(), ms.end(), [](const SelfCalibrationOptions& o) {

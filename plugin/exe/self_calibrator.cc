@@ -109,8 +109,8 @@ bool SelfCalibratorOptions::Check() const {
 
 void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOptions* options) {
   manager->AddDefaultOption("DaqBranchAndPrune.use_chirality", &options->use_chirality,
-                            "add the chirality LMIs (13) (consecutive views under 90 degrees "
-                            "apart) (1/0)");
+                            "add Omega >= 0 and the chirality LMIs (13) (consecutive views under "
+                            "90 degrees apart; the paper's variant B) (1/0)");
   manager->AddDefaultOption("DaqBranchAndPrune.focal_min", &options->bounds.focal_min,
                             "smallest fx, fy searched (normalised image coordinates: pixels / "
                             "((width + height) / 2))");
