@@ -307,7 +307,8 @@ bool ReachedBudget(const DaqBranchAndPruneResult& r, const DaqBranchAndPruneOpti
   return r.boxes_evaluated + 2 > o.max_boxes;
 }
 
-// LM on the DAQ projection error from (omega, pi); returns its final cost (14).
+// LM on the DAQ projection error from (omega, pi), in place (unchanged if the
+// solve is unusable or its omega is not positive definite).
 void Refine(const std::vector<Matrix34d>& P, Eigen::Matrix3d* omega, Eigen::Vector3d* pi) {
   double w[5] = {(*omega)(0, 0), (*omega)(0, 1), (*omega)(0, 2), (*omega)(1, 1), (*omega)(1, 2)};
   double p[3] = {(*pi)(0), (*pi)(1), (*pi)(2)};
