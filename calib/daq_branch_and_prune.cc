@@ -76,6 +76,24 @@ Eigen::Matrix3d OmegaFromVector(const Eigen::VectorXd& x) {
   return w;
 }
 
+// omega's five free entries (the box's coordinates).
+Eigen::Matrix<double, 5, 1> OmegaEntries(const Eigen::Matrix3d& w) {
+  Eigen::Matrix<double, 5, 1> v;
+  v << w(0, 0), w(0, 1), w(0, 2), w(1, 1), w(1, 2);
+  return v;
+}
+
+// The rank-3 DAQ of a feasibility witness x (omega's entries, n, ...): its
+// omega and pi = -omega^-1 n. False if omega is not positive definite.
+bool WitnessOmegaAndPlane(const Eigen::VectorXd& x, Eigen::Matrix3d* omega, Eigen::Vector3d* pi) {
+  if (x.size() < 8 || !x.allFinite()) return false;
+  *omega = OmegaFromVector(x);
+  Eigen::LLT<Eigen::Matrix3d> llt(*omega);
+  if (llt.info() != Eigen::Success) return false;
+  *pi = -llt.solve(Eigen::Vector3d(x(5), x(6), x(7)));
+  return true;
+}
+
 // The rank-3 DAQ [omega n; n' n'omega^-1 n] = [I; -pi'] omega [I -pi], pi = -omega^-1 n.
 Eigen::Matrix4d RankThreeDaq(const Eigen::Matrix3d& omega, const Eigen::Vector3d& pi) {
   Eigen::Matrix<double, 3, 4> G;
@@ -279,11 +297,9 @@ class BranchAndPrune {
   // The cost (14) of the witness's rank-3 DAQ (inf if its omega is not
   // positive definite).
   double WitnessCost(const Eigen::VectorXd& x) const {
-    if (x.size() < 8 || !x.allFinite()) return kInf;
-    const Eigen::Matrix3d w = OmegaFromVector(x);
-    Eigen::LLT<Eigen::Matrix3d> llt(w);
-    if (llt.info() != Eigen::Success) return kInf;
-    const Eigen::Vector3d pi = -llt.solve(Eigen::Vector3d(x(5), x(6), x(7)));
+    Eigen::Matrix3d w;
+    Eigen::Vector3d pi;
+    if (!WitnessOmegaAndPlane(x, &w, &pi)) return kInf;
     return DaqProjectionCost(P_, RankThreeDaq(w, pi));
   }
 
@@ -346,11 +362,7 @@ bool IntrinsicsBounds::Check() const {
 }
 
 bool DiacBox::Contains(const Eigen::Matrix3d& omega) const {
-  const double v[5] = {omega(0, 0), omega(0, 1), omega(0, 2), omega(1, 1), omega(1, 2)};
-  for (int k = 0; k < kOmegaVars; ++k) {
-    if (v[k] < lo(k) || v[k] > hi(k)) return false;
-  }
-  return true;
+  return InBox(*this, OmegaEntries(omega));
 }
 
 DiacBox DiacBoxFromIntrinsics(const IntrinsicsBounds& b) {
@@ -449,6 +461,26 @@ bool DaqFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P, Eig
   return true;
 }
 
+namespace {
+
+// DaqFrame for a search or a refinement: at least 3 views; otherwise
+// kInvalidInput in *result.
+bool SearchFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P,
+                 Eigen::Matrix4d* H, DaqBranchAndPruneResult* result) {
+  if (P_in.size() < 3) {
+    result->status = DaqBranchAndPruneStatus::kInvalidInput;
+    result->message = StrCat("need at least 3 views, got ", P_in.size());
+    return false;
+  }
+  if (!DaqFrame(P_in, P, H, &result->message)) {
+    result->status = DaqBranchAndPruneStatus::kInvalidInput;
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 DaqBoxTest TestDaqBox(const std::vector<Matrix34d>& P, const DiacBox& box,
                       const DaqBranchAndPruneOptions& options) {
   THROW_CHECK(options.Check()) << "invalid DaqBranchAndPruneOptions";
@@ -473,18 +505,9 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   THROW_CHECK(options.Check()) << "invalid DaqBranchAndPruneOptions";
   Timer timer;
   DaqBranchAndPruneResult result;
-  const int n = static_cast<int>(P_in.size());
-  if (n < 3) {
-    result.status = DaqBranchAndPruneStatus::kInvalidInput;
-    result.message = StrCat("need at least 3 views, got ", n);
-    return result;
-  }
   std::vector<Matrix34d> P;
   Eigen::Matrix4d H;
-  if (!DaqFrame(P_in, &P, &H, &result.message)) {
-    result.status = DaqBranchAndPruneStatus::kInvalidInput;
-    return result;
-  }
+  if (!SearchFrame(P_in, &P, &H, &result)) return result;
   BranchAndPrune bp(P, options, &result);
   std::priority_queue<EvaluatedBox, std::vector<EvaluatedBox>, ByCost> alive;
   // The best witness by its own cost (14), and the best candidate after the
@@ -501,12 +524,8 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   auto keep = [&](EvaluatedBox&& b) {
     if (b.cost < best.cost) {
       best = b;
-      const Eigen::Matrix3d w = OmegaFromVector(b.witness);
-      Eigen::LLT<Eigen::Matrix3d> llt(w);
-      if (llt.info() == Eigen::Success) {
-        Candidate c;
-        c.omega = w;
-        c.pi = -llt.solve(Eigen::Vector3d(b.witness(5), b.witness(6), b.witness(7)));
+      Candidate c;
+      if (WitnessOmegaAndPlane(b.witness, &c.omega, &c.pi)) {
         c.box = b.box;
         if (options.refine) {
           Timer refine_timer;
@@ -519,8 +538,9 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     }
     alive.push(std::move(b));
   };
+  const DiacBox initial = DiacBoxFromIntrinsics(options.bounds);
   EvaluatedBox root;
-  if (!bp.Evaluate(DiacBoxFromIntrinsics(options.bounds), nullptr, &root)) {
+  if (!bp.Evaluate(initial, nullptr, &root)) {
     result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;
     result.message = "the LMIs are infeasible over the whole initial box";
     result.time_s = timer.ElapsedSeconds();
@@ -589,7 +609,6 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   const Eigen::Vector3d pi = candidate.pi;
   FinishDaqResult(P, H, omega, pi, /*refine=*/false, &result);
   {
-    const DiacBox initial = DiacBoxFromIntrinsics(options.bounds);
     DiacBox inner = initial;
     inner.lo.array() += options.min_box_width;
     inner.hi.array() -= options.min_box_width;
@@ -609,11 +628,7 @@ DaqBranchAndPruneResult RefineDaqFrom(const std::vector<Matrix34d>& P_in,
   DaqBranchAndPruneResult result;
   std::vector<Matrix34d> P;
   Eigen::Matrix4d H;
-  if (P_in.size() < 3 || !DaqFrame(P_in, &P, &H, &result.message)) {
-    result.status = DaqBranchAndPruneStatus::kInvalidInput;
-    if (P_in.size() < 3) result.message = StrCat("need at least 3 views, got ", P_in.size());
-    return result;
-  }
+  if (!SearchFrame(P_in, &P, &H, &result)) return result;
   // The plane in the search's frame is H' plane; omega is an image-0 conic.
   const Eigen::Vector4d q = H.transpose() * plane;
   Eigen::Matrix3d omega = omega_first_view;
