@@ -226,8 +226,16 @@ class BranchAndPrune {
       }
       GevOptions g;
       g.lambda_lower = 0.0;
-      g.lambda_upper = pg != nullptr && std::isfinite(pg->hi) ? pg->hi : 1.0;
       g.tolerance = options_.gev_tolerance;
+      if (pg != nullptr && pg->solved && std::isfinite(pg->hi) && pg->hi > 0.0) {
+        // The parent's bound is infeasible on the parent, hence on the box.
+        g.lambda_upper = pg->hi;
+        g.upper_known_infeasible = true;
+      } else {
+        g.lambda_upper = pg != nullptr && std::isfinite(pg->hi) ? pg->hi : 1.0;
+      }
+      // The box's centre (when omega > 0 there) starts the lower end.
+      g.start = 0.5 * (box.lo + box.hi);
       const GevResult r = MaximizeMinGeneralizedEigenvalue(gev_model, gev_A_[v], gev_B_[v], g);
       ++result_->gev_problems;
       result_->sdp_iterations += r.sdp_iterations;

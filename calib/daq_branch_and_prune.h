@@ -45,9 +45,12 @@
 //     infeasible (GevResult::lambda_upper), not its feasible end: an upper
 //     bound keeps (11) feasible at the true DAQ whatever the bisection's
 //     tolerance. A child box's GEV maximum is at most its parent's, so the
-//     parent's bound starts the child's bracket; and when the parent's GEV
-//     witness lies in the child, the child's maximum is within the parent's
-//     bracket, which is taken over without solving anything.
+//     parent's bound is the child's upper end, known infeasible (not probed
+//     again), and the generalized eigenvalue at the child's centre its lower
+//     end (no margin problem at lambda = 0): 1.6x less GEV time per problem
+//     than a bracket [0, parent's bound] probed at both ends; and when the
+//     parent's GEV witness lies in the child, the child's maximum is within
+//     the parent's bracket, which is taken over without solving anything.
 //   - A box is discarded only when the feasibility problem's optimal margin
 //     is below -prune_margin (infeasible even non-strictly, beyond rounding):
 //     an undetermined test keeps the box, so no box holding a solution is

@@ -421,6 +421,14 @@ struct GevOptions {
   int max_bracket_expansions = 60;
   // Feasibility at a given lambda: margin >= -margin_tolerance.
   double margin_tolerance = 1e-9;
+  // lambda_upper is already known infeasible (e.g. proven so on a superset
+  // of the model's feasible set, as a parent box's bound in a
+  // branch-and-prune search): it is not probed and not expanded.
+  bool upper_known_infeasible = false;  // default false
+  // Optional: a point of the model's feasible set (checked) with B(x) > 0;
+  // its generalized eigenvalue, when in [lambda_lower, lambda_upper), is the
+  // lower end, so that no margin problem is solved at lambda_lower.
+  Eigen::VectorXd start;
 
   bool Check() const;
 };

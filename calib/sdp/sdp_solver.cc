@@ -33,6 +33,21 @@ double MinEigenvalue(const MatrixXd& S) {
   return es.eigenvalues()(0);
 }
 
+// Whether x satisfies every constraint of `model` (LMIs and inequalities
+// >= 0, equalities within 1e-12 of 0 relative to x).
+bool InFeasibleSet(const SdpModel& model, const VectorXd& x) {
+  for (int l = 0; l < model.num_inequalities(); ++l) {
+    if (!(model.EvaluateInequality(l, x) >= 0.0)) return false;
+  }
+  for (int j = 0; j < model.num_equalities(); ++j) {
+    if (!(std::abs(model.EvaluateEquality(j, x)) <= 1e-12 * std::max(1.0, x.norm()))) return false;
+  }
+  for (int k = 0; k < model.num_lmis(); ++k) {
+    if (!(MinEigenvalue(model.EvaluateLmi(k, x)) >= 0.0)) return false;
+  }
+  return true;
+}
+
 // -min(0, smallest eigenvalue of S): 0 when a Cholesky factorisation shows
 // S > 0 (the common case), else from the eigenvalues.
 double NegativePart(const MatrixXd& S) {
@@ -696,7 +711,20 @@ GevResult MaximizeMinGeneralizedEigenvalue(const SdpModel& model, const AffineMa
   double lo = options.lambda_lower, hi = options.lambda_upper;
   VectorXd xlo;
   bool have_lo = false;
-  Probe ph = probe(hi);
+  if (options.start.size() == n && InFeasibleSet(model, options.start)) {
+    const double g = gev_at(options.start);
+    if (std::isfinite(g) && g >= lo && g < hi) {
+      lo = g;
+      xlo = options.start;
+      have_lo = true;
+    }
+  }
+  Probe ph;
+  if (options.upper_known_infeasible) {
+    ph.solved = true;  // known: not probed
+  } else {
+    ph = probe(hi);
+  }
   int expansions = 0;
   while (ph.solved && ph.feasible) {
     lo = hi;

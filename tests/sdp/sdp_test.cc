@@ -504,5 +504,50 @@ TEST(Gev, ClosedForm) {
   EXPECT_NEAR(g3.lambda, ges.eigenvalues()(0), 1e-6);
 }
 
+// GevOptions::start and upper_known_infeasible (the branch-and-prune DAQ
+// search's warm brackets): started from a feasible point (x = 0, where B =
+// B0 > 0) under the proven-infeasible upper end of a plain solve, the
+// bisection ends at the same lambda within its tolerance, solving fewer
+// margin problems; its witness attains lambda (recomputed with Eigen's
+// generalized eigensolver); a start outside the feasible set is ignored.
+TEST(Gev, StartPointAndKnownUpperEnd) {
+  sdp_test::Rng rng(4242);
+  int fewer = 0;
+  for (int t = 0; t < 40; ++t) {
+    const sdp_test::GevKind kind =
+        t % 2 == 0 ? sdp_test::GevKind::kConstantB : sdp_test::GevKind::kAffineB;
+    const int n = 2 + t % 4, m = 1 + t % 4;
+    const sdp_test::GevInstance g = sdp_test::RandomGevInstance(rng, kind, n, m);
+    GevOptions o;
+    o.tolerance = 1e-6;
+    o.lambda_lower = -1e3;
+    const GevResult plain = MaximizeMinGeneralizedEigenvalue(g.model, g.A, g.B, o);
+    ASSERT_EQ(plain.status, GevStatus::kSolved) << "t " << t << ": " << plain.message;
+    GevOptions w = o;
+    w.lambda_upper = plain.lambda_upper;
+    w.upper_known_infeasible = true;
+    w.start = VectorXd::Zero(m);
+    const GevResult warm = MaximizeMinGeneralizedEigenvalue(g.model, g.A, g.B, w);
+    ASSERT_EQ(warm.status, GevStatus::kSolved) << "t " << t << ": " << warm.message;
+    const double tol = 2e-6 * std::max(1.0, std::abs(plain.lambda));
+    EXPECT_NEAR(warm.lambda, plain.lambda, tol) << "t " << t;
+    EXPECT_LE(warm.lambda_upper, plain.lambda_upper) << "t " << t;
+    EXPECT_LE(warm.lambda_upper - warm.lambda, tol) << "t " << t;
+    const Eigen::MatrixXd Ax = g.A.Evaluate(warm.x), Bx = g.B.Evaluate(warm.x);
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(Ax, Bx);
+    EXPECT_GE(ges.eigenvalues()(0), warm.lambda - 1e-9 * std::max(1.0, std::abs(warm.lambda)))
+        << "t " << t;
+    for (int i = 0; i < m; ++i) EXPECT_LE(std::abs(warm.x(i)), 1.0 + 1e-7) << "t " << t;
+    fewer += warm.sdp_iterations < plain.sdp_iterations;
+    // A start outside the box is not used: the plain bisection's result.
+    GevOptions out = o;
+    out.start = VectorXd::Constant(m, 2.0);
+    const GevResult outside = MaximizeMinGeneralizedEigenvalue(g.model, g.A, g.B, out);
+    EXPECT_EQ(outside.lambda, plain.lambda) << "t " << t;
+    EXPECT_EQ(outside.sdp_iterations, plain.sdp_iterations) << "t " << t;
+  }
+  EXPECT_EQ(fewer, 40);
+}
+
 }  // namespace
 }  // namespace quarch
