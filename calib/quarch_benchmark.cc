@@ -20,6 +20,8 @@
 //   [--json PATH] [--samples PATH]   (samples: one row per trial and method)
 //   [--translation_perturbation R] (generator's, default 0.1)
 //   [--transform_magnitude M] (random projective transform, default 0.5)
+//   [--daq_min_box_width W] (the DAQ search's resolution, default the
+//   library's)
 //   [--protocol quarch|daq] (daq: the DAQ paper's scenes, UseDaqPaperProtocol;
 //   the JSON's daq_success_rate is that paper's criterion, focal lengths and
 //   principal point within 20 % and |skew| < 20 px, for every protocol)
@@ -94,6 +96,7 @@ int Run(int argc, char** argv) {
   double transform_magnitude = 0.5;
   std::string json_path, samples_path;
   bool daq_protocol = false;
+  double daq_min_box_width = DaqBranchAndPruneOptions().min_box_width;
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") {
@@ -122,6 +125,8 @@ int Run(int argc, char** argv) {
       daq_protocol = v == "daq";
     } else if (k == "--samples") {
       samples_path = v;
+    } else if (k == "--daq_min_box_width") {
+      daq_min_box_width = std::stod(v);
     } else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -139,6 +144,7 @@ int Run(int argc, char** argv) {
       return 1;
     }
     if (chirality) o.daq_branch_and_prune.use_chirality = true;
+    o.daq_branch_and_prune.min_box_width = daq_min_box_width;
     ms.push_back(o);
   }
   const bool any_daq = std::any_of(ms.begin(), ms.end(), [](const SelfCalibrationOptions& o) {
