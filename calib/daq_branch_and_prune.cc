@@ -528,7 +528,22 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     Eigen::Vector3d pi = Eigen::Vector3d::Zero();
     double cost = kInf;
     DiacBox box;
+    // Within the initial box, at least min_box_width from its faces.
+    bool inside = false;
   } candidate;
+  // A refined candidate within the bounds is preferred to one the
+  // refinement took to (or beyond) them; then the lower cost.
+  // A cost within cost_tolerance is a global optimum wherever it lies.
+  auto Preferred = [&options](const Candidate& a, const Candidate& b) {
+    const bool a0 = ReachedCostTolerance(a.cost, options), b0 = ReachedCostTolerance(b.cost, options);
+    if (a0 != b0) return a0;
+    if (a.inside != b.inside) return a.inside;
+    return a.cost < b.cost;
+  };
+  const DiacBox initial = DiacBoxFromIntrinsics(options.bounds);
+  DiacBox inner = initial;
+  inner.lo.array() += options.min_box_width;
+  inner.hi.array() -= options.min_box_width;
   auto keep = [&](EvaluatedBox&& b) {
     if (b.cost < best.cost) {
       best = b;
@@ -541,12 +556,14 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
           result.refine_seconds += refine_timer.ElapsedSeconds();
         }
         c.cost = DaqProjectionCost(P, RankThreeDaq(c.omega, c.pi));
-        if (c.cost < candidate.cost) candidate = c;
+        c.inside = inner.Contains(c.omega);
+        ++result.refined_candidates;
+        result.candidates_at_bounds += !c.inside;
+        if (Preferred(c, candidate)) candidate = c;
       }
     }
     alive.push(std::move(b));
   };
-  const DiacBox initial = DiacBoxFromIntrinsics(options.bounds);
   EvaluatedBox root;
   if (!bp.Evaluate(initial, nullptr, &root)) {
     result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;
@@ -616,14 +633,9 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   const Eigen::Matrix3d omega = candidate.omega;
   const Eigen::Vector3d pi = candidate.pi;
   FinishDaqResult(P, H, omega, pi, /*refine=*/false, &result);
-  {
-    DiacBox inner = initial;
-    inner.lo.array() += options.min_box_width;
-    inner.hi.array() -= options.min_box_width;
-    result.at_bounds = !inner.Contains(result.omega);
-    if (result.at_bounds) {
-      result.message += "; the DIAC found is at the bounds of the search (widen them)";
-    }
+  result.at_bounds = !inner.Contains(result.omega);
+  if (result.at_bounds) {
+    result.message += "; the DIAC found is at the bounds of the search (widen them)";
   }
   result.time_s = timer.ElapsedSeconds();
   return result;

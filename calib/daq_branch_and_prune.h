@@ -32,7 +32,12 @@
 // aside and the search goes on until no box is left to split: every box
 // discarded or at the resolution, the paper's termination when the cost
 // tolerance is not reached), or at the box budget. The best refined
-// candidate is returned.
+// candidate is returned: the lowest cost among those the refinement left
+// inside the bounds (more than min_box_width from every face of the initial
+// box), if any, since the LM is unconstrained and with noisy cameras it can
+// run from a witness to a degenerate DAQ beyond the bounds (focal lengths
+// near 0: 7 of 100 trials at 4 views, 2 px, before this rule, all with a
+// wrong K; 0 after). A result at the bounds is flagged (at_bounds).
 //
 // Deviations from the paper, and why:
 //   - (10)'s matrices share the null vector q (both sides are congruences by
@@ -195,6 +200,12 @@ struct DaqBranchAndPruneResult {
   // child, so the child's maximum is in the parent's bracket (no SDP).
   int gev_reused = 0;
   int feasibility_problems = 0;
+  // Witnesses refined (each new best witness), and of those, how many the
+  // refinement took to or beyond the bounds (within min_box_width of a face
+  // of the initial box): the result is one of the others when there are
+  // any (a cost within cost_tolerance excepted).
+  int refined_candidates = 0;
+  int candidates_at_bounds = 0;
   int sdp_iterations = 0;
   double time_s = 0.0;
   // Of which: the GEV problems (step 1), the feasibility problems (step 2)

@@ -218,6 +218,33 @@ TEST(DaqBranchAndPrune, ADiacOnTheBoundsIsFoundAndFlagged) {
   EXPECT_NE(r.message.find("at the bounds"), std::string::npos) << r.message;
 }
 
+// With noisy cameras the (unconstrained) refinement can take a witness to a
+// degenerate DAQ beyond the bounds (focal lengths near 0); the result is then
+// one of the candidates it left inside them. Cameras P_2..P_4 of three 4-view
+// scenes perturbed by 1e-2 of their norm: without the rule each of these
+// ended at the bounds with a focal length of 0.11 (truth 1.17); now every
+// result is inside.
+TEST(DaqBranchAndPrune, PrefersCandidatesInsideTheBounds) {
+  int at_bounds = 0;
+  for (int seed : {6, 28, 35}) {
+    NormalisedInstance inst = MakeInstance(4, 9000 + seed);
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> g;
+    for (size_t i = 0; i < inst.P.size(); ++i) {
+      inst.P[i] /= inst.P[i].norm();
+      if (i == 0) continue;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) inst.P[i](r, c) += 1e-2 * g(rng) / std::sqrt(12.0);
+    }
+    const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P);
+    ASSERT_TRUE(r.usable()) << r.message;
+    EXPECT_GT(r.refined_candidates, r.candidates_at_bounds) << "seed " << seed;
+    EXPECT_FALSE(r.at_bounds) << "seed " << seed << ": " << r.message;
+    at_bounds += r.candidates_at_bounds;
+  }
+  EXPECT_GT(at_bounds, 0);  // the rule was exercised
+}
+
 // The initial box holds the DIAC of every K within the bounds (interval
 // arithmetic on omega = K K').
 TEST(DaqBranchAndPrune, InitialBoxHoldsEveryDiacWithinTheBounds) {
