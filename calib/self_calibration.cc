@@ -70,6 +70,8 @@ const char* SelfCalibrationStatusToString(SelfCalibrationStatus status) {
       return "QUARCH_INFEASIBLE";
     case SelfCalibrationStatus::kNoFeasibleDaq:
       return "NO_FEASIBLE_DAQ";
+    case SelfCalibrationStatus::kDaqAtBounds:
+      return "DAQ_AT_BOUNDS";
     case SelfCalibrationStatus::kSolverFailure:
       return "SOLVER_FAILURE";
     case SelfCalibrationStatus::kOptimizationFailed:
@@ -244,6 +246,13 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     if (!daq.has_K) {
       return finish(SelfCalibrationStatus::kDiacNotPositiveDefinite,
                     StrCat(plane_message, "; its DIAC is not positive definite"));
+    }
+    if (daq.at_bounds) {
+      // The search's answer is only the best within the bounds, and an
+      // unconstrained optimum lies beyond them (or the bounds cut the search
+      // short): not a K to report (on noisy synthetic scenes such DIACs were
+      // the search's wrong answers, focal lengths at focal_min).
+      return finish(SelfCalibrationStatus::kDaqAtBounds, plane_message);
     }
     plane0 = daq.plane_at_infinity;
   } else if (options.method == SelfCalibrationMethod::kQuarcM) {

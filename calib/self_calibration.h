@@ -158,6 +158,8 @@ enum class SelfCalibrationStatus {
   kQuarcInfeasible,       // no QUARC plane (the LP margin is <= 0)
   kQuarchInfeasible,      // the QUARCH SDP is infeasible
   kNoFeasibleDaq,         // daq_branch_and_prune: no rank-3 DAQ within the bounds
+  kDaqAtBounds,           // daq_branch_and_prune: the DIAC found is at the search's
+                          // bounds (the optimum may lie outside them: widen them)
   kSolverFailure,         // the SDP solver failed
   kOptimizationFailed,    // the cost is undefined at the start / LM failure
   kDiacNotPositiveDefinite,

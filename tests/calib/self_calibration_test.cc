@@ -498,6 +498,15 @@ TEST(SelfCalibration, DaqBranchAndPruneRecoversKNoiseFree) {
   so.daq_branch_and_prune.bounds.focal_max = 3.0;
   const SelfCalibrationResult r = SelfCalibrate(ps.reconstruction, so);
   EXPECT_EQ(r.status, SelfCalibrationStatus::kNoFeasibleDaq) << r.message;
+  // The true focal length (zero skew, centred principal point) on the
+  // bounds' face: the DIAC found is at the bounds, a failure, not a K.
+  const Eigen::Matrix3d T = ImageSizeNormalization(options.width, options.height);
+  so.daq_branch_and_prune.bounds.focal_min = T(0, 0) * options.focal_length;
+  so.daq_branch_and_prune.bounds.focal_max = 3.0;
+  const SelfCalibrationResult at = SelfCalibrate(ps.reconstruction, so);
+  EXPECT_EQ(at.status, SelfCalibrationStatus::kDaqAtBounds) << at.message;
+  EXPECT_STREQ(SelfCalibrationStatusToString(at.status), "DAQ_AT_BOUNDS");
+  EXPECT_NE(at.message.find("at the bounds"), std::string::npos) << at.message;
   SelfCalibrationMethod m;
   ASSERT_TRUE(SelfCalibrationMethodFromString("daq_branch_and_prune", &m));
   EXPECT_EQ(m, SelfCalibrationMethod::kDaqBranchAndPrune);
