@@ -531,9 +531,9 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
     // Within the initial box, at least min_box_width from its faces.
     bool inside = false;
   } candidate;
-  // A refined candidate within the bounds is preferred to one the
-  // refinement took to (or beyond) them; then the lower cost.
-  // A cost within cost_tolerance is a global optimum wherever it lies.
+  // Which refined candidate to keep: one within cost_tolerance (a global
+  // optimum wherever it lies), then one within the bounds over one the
+  // refinement took to (or beyond) them, then the lower cost.
   auto Preferred = [&options](const Candidate& a, const Candidate& b) {
     const bool a0 = ReachedCostTolerance(a.cost, options), b0 = ReachedCostTolerance(b.cost, options);
     if (a0 != b0) return a0;
