@@ -545,8 +545,9 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   inner.lo.array() += options.min_box_width;
   inner.hi.array() -= options.min_box_width;
   auto keep = [&](EvaluatedBox&& b) {
-    if (b.cost < best.cost) {
-      best = b;
+    const bool new_best = b.cost < best.cost;
+    if (new_best || (options.refine && options.refine_every_witness && std::isfinite(b.cost))) {
+      if (new_best) best = b;
       Candidate c;
       if (WitnessOmegaAndPlane(b.witness, &c.omega, &c.pi)) {
         c.box = b.box;

@@ -21,7 +21,8 @@
 //      is discarded; otherwise it is alive, ranked by the cost (14) of the
 //      rank-3 DAQ [omega n; n' n'omega^-1 n] of its feasibility witness.
 // Best first: the alive box of lowest cost is split in two across its widest
-// entry (Sec. 4); each new best witness is refined by Levenberg-Marquardt on
+// entry (Sec. 4); the witness of every box kept alive (refine_every_witness;
+// otherwise each new best witness) is refined by Levenberg-Marquardt on
 // the DAQ projection error (the paper's Sec. 5: the normalised residuals
 // P_i Omega P_i' / ||.|| - omega / ||omega|| of views 2..n, over omega and the
 // plane at infinity, Omega rank 3 by construction). The search stops when a
@@ -78,8 +79,9 @@
 //     resolution (not a proof of global optimality: the witnesses' costs
 //     only rank the boxes, and the best refined candidate so far is
 //     returned).
-//   - Each new best witness is refined during the search (not only the final
-//     one), so that the cost tolerance can stop it.
+//   - Witnesses are refined during the search (not only the final one), so
+//     that the cost tolerance can stop it, and every alive box's (not only
+//     the best), so that the result is the best of more local minima.
 //
 // The cameras are taken as sign-corrected (Nister's signatures applied, e.g.
 // by CorrectSigns): (13) is written with zeta_i zeta_i+1 = +1. They should be
@@ -146,6 +148,13 @@ struct DaqBranchAndPruneOptions {
   double prune_margin = 1e-7;
   // Refine each new best witness by LM on the DAQ projection error.
   bool refine = true;  // default true
+  // With refine: refine the witness of every box kept alive, not only each
+  // new best, so that the result is the best of more local minima. On
+  // quarch_benchmark's 4-view trials at 1.5 and 2 px (seed 1) this removed
+  // the searches that returned a cost (14) 7-15x that of the refinement
+  // from the true plane, with focal lengths of 0.27-0.45 (3 of 200), for
+  // 5-9 % more time.
+  bool refine_every_witness = true;  // default true
   bool Check() const;
 };
 

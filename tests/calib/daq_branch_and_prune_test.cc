@@ -245,6 +245,38 @@ TEST(DaqBranchAndPrune, PrefersCandidatesInsideTheBounds) {
   EXPECT_GT(at_bounds, 0);  // the rule was exercised
 }
 
+// refine_every_witness only adds candidates (the search's path is the same
+// with noisy cameras, where no cost reaches the tolerance), so its result is
+// at least as good: inside the bounds whenever the other is, and then of no
+// higher cost.
+TEST(DaqBranchAndPrune, RefiningEveryWitnessOnlyAddsCandidates) {
+  int more = 0;
+  for (int seed : {13, 30, 37}) {
+    NormalisedInstance inst = MakeInstance(4, 9000 + seed);
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> g;
+    for (size_t i = 0; i < inst.P.size(); ++i) {
+      inst.P[i] /= inst.P[i].norm();
+      if (i == 0) continue;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) inst.P[i](r, c) += 1e-2 * g(rng) / std::sqrt(12.0);
+    }
+    DaqBranchAndPruneOptions o;
+    o.refine_every_witness = false;
+    const DaqBranchAndPruneResult best_only = BranchAndPruneDaq(inst.P, o);
+    const DaqBranchAndPruneResult every = BranchAndPruneDaq(inst.P);
+    ASSERT_TRUE(best_only.usable() && every.usable()) << best_only.message << "; " << every.message;
+    EXPECT_EQ(every.boxes_evaluated, best_only.boxes_evaluated) << "seed " << seed;
+    EXPECT_GE(every.refined_candidates, best_only.refined_candidates) << "seed " << seed;
+    more += every.refined_candidates > best_only.refined_candidates;
+    EXPECT_LE(every.at_bounds, best_only.at_bounds) << "seed " << seed;
+    if (every.at_bounds == best_only.at_bounds) {
+      EXPECT_LE(every.cost, best_only.cost + 1e-12) << "seed " << seed;
+    }
+  }
+  EXPECT_EQ(more, 3);
+}
+
 // The initial box holds the DIAC of every K within the bounds (interval
 // arithmetic on omega = K K').
 TEST(DaqBranchAndPrune, InitialBoxHoldsEveryDiacWithinTheBounds) {
