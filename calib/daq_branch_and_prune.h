@@ -124,9 +124,9 @@ struct DaqBranchAndPruneOptions {
   // paper's variant B). Default off: on quarch_benchmark's QUARCH protocol
   // (rotations 20-60 degrees) both variants reach the same minimum as often
   // (4-6 views, 0-2 px, 100 trials each), on the DAQ paper's protocol
-  // (rotations up to 90 degrees) the rank-3 test alone does better (1 px, 4-8
-  // views: K within 20 % in 94-100 % of the trials against 87-98 %) and in
-  // half the time.
+  // (rotations up to 90 degrees, 1 px, 4-8 views) K is within 20 % as often
+  // (0.97-1.00 since refine_every_witness; before it 94-100 % against 87-98
+  // %), and the rank-3 test alone takes half the time.
   bool use_chirality = false;  // default false
   // Stop when a refined witness has cost (14) at most this.
   double cost_tolerance = 1e-6;
