@@ -218,6 +218,21 @@ TEST(DaqBranchAndPrune, ADiacOnTheBoundsIsFoundAndFlagged) {
   EXPECT_NE(r.message.find("at the bounds"), std::string::npos) << r.message;
 }
 
+// A 4-view scene whose cameras (unit Frobenius norm) P_2..P_4 are perturbed
+// by 1e-2 of their norm (seeded).
+NormalisedInstance PerturbedInstance(int seed) {
+  NormalisedInstance inst = MakeInstance(4, 9000 + seed);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g;
+  for (size_t i = 0; i < inst.P.size(); ++i) {
+    inst.P[i] /= inst.P[i].norm();
+    if (i == 0) continue;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) inst.P[i](r, c) += 1e-2 * g(rng) / std::sqrt(12.0);
+  }
+  return inst;
+}
+
 // With noisy cameras the (unconstrained) refinement can take a witness to a
 // degenerate DAQ beyond the bounds (focal lengths near 0); the result is then
 // one of the candidates it left inside them. Cameras P_2..P_4 of three 4-view
@@ -227,15 +242,7 @@ TEST(DaqBranchAndPrune, ADiacOnTheBoundsIsFoundAndFlagged) {
 TEST(DaqBranchAndPrune, PrefersCandidatesInsideTheBounds) {
   int at_bounds = 0;
   for (int seed : {6, 28, 35}) {
-    NormalisedInstance inst = MakeInstance(4, 9000 + seed);
-    std::mt19937 rng(seed);
-    std::normal_distribution<double> g;
-    for (size_t i = 0; i < inst.P.size(); ++i) {
-      inst.P[i] /= inst.P[i].norm();
-      if (i == 0) continue;
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 4; ++c) inst.P[i](r, c) += 1e-2 * g(rng) / std::sqrt(12.0);
-    }
+    const NormalisedInstance inst = PerturbedInstance(seed);
     const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P);
     ASSERT_TRUE(r.usable()) << r.message;
     EXPECT_GT(r.refined_candidates, r.candidates_at_bounds) << "seed " << seed;
@@ -252,15 +259,7 @@ TEST(DaqBranchAndPrune, PrefersCandidatesInsideTheBounds) {
 TEST(DaqBranchAndPrune, RefiningEveryWitnessOnlyAddsCandidates) {
   int more = 0;
   for (int seed : {13, 30, 37}) {
-    NormalisedInstance inst = MakeInstance(4, 9000 + seed);
-    std::mt19937 rng(seed);
-    std::normal_distribution<double> g;
-    for (size_t i = 0; i < inst.P.size(); ++i) {
-      inst.P[i] /= inst.P[i].norm();
-      if (i == 0) continue;
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 4; ++c) inst.P[i](r, c) += 1e-2 * g(rng) / std::sqrt(12.0);
-    }
+    const NormalisedInstance inst = PerturbedInstance(seed);
     DaqBranchAndPruneOptions o;
     o.refine_every_witness = false;
     const DaqBranchAndPruneResult best_only = BranchAndPruneDaq(inst.P, o);
