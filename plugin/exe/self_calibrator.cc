@@ -128,6 +128,10 @@ void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOption
   manager->AddDefaultOption("DaqBranchAndPrune.exhaustive", &options->exhaustive,
                             "go on until every box is discarded or at min_box_width (1/0; "
                             "default: stop when the lowest-cost box reaches it)");
+  manager->AddDefaultOption("DaqBranchAndPrune.refine_every_witness",
+                            &options->refine_every_witness,
+                            "refine the witness of every box kept alive, not only each new best "
+                            "(1/0)");
 }
 
 std::vector<std::pair<int, int>> MaximumSpanningTree(

@@ -104,6 +104,7 @@ TEST_F(CalibrateProjectiveTest, DaqBranchAndPruneFromTheCommandLine) {
                               " --output_path " + out.string() +
                               " --SelfCalibration.method daq_branch_and_prune"
                               " --DaqBranchAndPrune.use_chirality 0"
+                              " --DaqBranchAndPrune.refine_every_witness 0"
                               " --DaqBranchAndPrune.focal_min 0.5 --DaqBranchAndPrune.focal_max 2");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const nlohmann::json j = ReadJsonFile(out.string());
