@@ -518,11 +518,12 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   if (!SearchFrame(P_in, &P, &H, &result)) return result;
   BranchAndPrune bp(P, options, &result);
   std::priority_queue<EvaluatedBox, std::vector<EvaluatedBox>, ByCost> alive;
-  // The best witness by its own cost (14), and the best candidate after the
-  // refinement: each new best witness is refined, and a refined cost at most
-  // cost_tolerance ends the search (the cost is >= 0, so that is a global
-  // optimum within the tolerance).
-  EvaluatedBox best;
+  // The lowest cost (14) of a witness, and the best candidate after the
+  // refinement: each new best witness is refined (with refine_every_witness
+  // every alive box's), and a refined cost at most cost_tolerance ends the
+  // search (the cost is >= 0, so that is a global optimum within the
+  // tolerance).
+  double best_witness_cost = kInf;
   struct Candidate {
     Eigen::Matrix3d omega = Eigen::Matrix3d::Zero();
     Eigen::Vector3d pi = Eigen::Vector3d::Zero();
@@ -545,9 +546,9 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   inner.lo.array() += options.min_box_width;
   inner.hi.array() -= options.min_box_width;
   auto keep = [&](EvaluatedBox&& b) {
-    const bool new_best = b.cost < best.cost;
+    const bool new_best = b.cost < best_witness_cost;
     if (new_best || (options.refine && options.refine_every_witness && std::isfinite(b.cost))) {
-      if (new_best) best = b;
+      if (new_best) best_witness_cost = b.cost;
       Candidate c;
       if (WitnessOmegaAndPlane(b.witness, &c.omega, &c.pi)) {
         c.box = b.box;
@@ -622,7 +623,7 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
                                          options.min_box_width, " (", leaves, " of those)")
                                 : "every box was discarded; the best witness of an earlier box";
   }
-  result.search_cost = best.cost;
+  result.search_cost = best_witness_cost;
   if (!std::isfinite(candidate.cost)) {
     // No witness had a positive-definite omega (only its closure): no DAQ.
     result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;

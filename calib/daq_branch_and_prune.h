@@ -146,7 +146,8 @@ struct DaqBranchAndPruneOptions {
   // A box is discarded when its feasibility margin is below -prune_margin
   // (the margin problem solved).
   double prune_margin = 1e-7;
-  // Refine each new best witness by LM on the DAQ projection error.
+  // Refine witnesses by LM on the DAQ projection error (each new best, or
+  // every alive box's with refine_every_witness).
   bool refine = true;  // default true
   // With refine: refine the witness of every box kept alive, not only each
   // new best, so that the result is the best of more local minima. On
@@ -209,7 +210,7 @@ struct DaqBranchAndPruneResult {
   // child, so the child's maximum is in the parent's bracket (no SDP).
   int gev_reused = 0;
   int feasibility_problems = 0;
-  // Witnesses refined (each new best witness), and of those, how many the
+  // Witnesses refined (see refine_every_witness), and of those, how many the
   // refinement took to or beyond the bounds (within min_box_width of a face
   // of the initial box): the result is one of the others when there are
   // any (a cost within cost_tolerance excepted).
