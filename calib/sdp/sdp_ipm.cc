@@ -135,6 +135,56 @@ constexpr int kMaxSmallBlock = 12;
 using SmallMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxSmallBlock, kMaxSmallBlock>;
 using SmallVec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxSmallBlock, 1>;
 
+// A symmetric coefficient matrix C by the nonzeros of its upper triangle,
+// grouped by row, the diagonal halved: C = U + U' with U = sum_r e_r u_r',
+// so that Q C Q' = Y + Y' with Y = sum_r q_r (Q u_r)' (q_r the r-th column
+// of Q). For the LMIs of the papers each coefficient matrix has a few
+// nonzero rows (in the DAQ pruning LMI (11) a variable of omega touches one
+// or two rows and their mirror entries): Y then costs n (nonzeros) + n^2
+// (rows) multiply-adds against the 2 n^3 of the dense Q C Q'.
+struct SparseCoef {
+  std::vector<int> row;  // the nonzero rows r of U
+  std::vector<int> end;  // row[g]'s entries are [end[g - 1], end[g])
+  std::vector<int> col;  // their columns (>= row[g]) and values
+  std::vector<double> val;
+  bool empty() const { return row.empty(); }
+  // Fills the representation from C (n x n, symmetric) if it is worth it:
+  // n (nonzeros) + n^2 (rows + 1) <= kMaxCostRatio 2 n^3; else leaves it
+  // empty. Only for n = 3..8 (the fixed-size kernels; a 2x2 block's dense
+  // product is a handful of operations).
+  template <typename Mat>
+  void Build(const Mat& C) {
+    row.clear();
+    end.clear();
+    col.clear();
+    val.clear();
+    const int n = static_cast<int>(C.rows());
+    if (n < 3 || n > 8) return;
+    for (int r = 0; r < n; ++r) {
+      bool any = false;
+      for (int c = r; c < n; ++c) {
+        const double v = r == c ? 0.5 * C(r, c) : C(r, c);
+        if (v == 0.0) continue;
+        any = true;
+        col.push_back(c);
+        val.push_back(v);
+      }
+      if (any) {
+        row.push_back(r);
+        end.push_back(static_cast<int>(col.size()));
+      }
+    }
+    constexpr double kMaxCostRatio = 0.6;
+    const double cost = n * static_cast<double>(col.size()) + n * n * (row.size() + 1.0);
+    if (row.empty() || cost > kMaxCostRatio * 2.0 * n * n * n) {
+      row.clear();
+      end.clear();
+      col.clear();
+      val.clear();
+    }
+  }
+};
+
 template <typename BMat, typename BVec>
 struct BlockStateT {
   // User-provided, so that value-initialisation (std::vector::resize) does not
@@ -157,6 +207,10 @@ struct BlockStateT {
   BVec lam_new;
   BMat h;                   // the block's data (copied from ConeBlock)
   std::vector<BMat> coef;
+  // coef_sparse[j]: coef[j]'s nonzeros, when Q coef[j] Q' is cheaper from
+  // them (SparseCoef; empty otherwise).
+  std::vector<SparseCoef> coef_sparse;
+  SparseCoef h_sparse;  // the same for h
 };
 
 // The per-block kernels (smallest eigenvalue, NT scaling, step length, the
@@ -245,6 +299,28 @@ void JordanDivide(const BVec& lam, const BMat& D, BMat* U) {
     const auto d = CMp<N>(D);
     for (int j = 0; j < n; ++j) {
       for (int i = 0; i < n; ++i) u(i, j) = 2.0 * d(i, j) / (lam(i) + lam(j));
+    }
+  });
+}
+
+// *out = Q C Q' from C's SparseCoef (non-empty; n = 3..8).
+template <typename BMat>
+void SparseCongruence(const BMat& Qm, const SparseCoef& C, BMat* out) {
+  out->resize(Qm.rows(), Qm.rows());
+  DispatchSize(static_cast<int>(Qm.rows()), [&](auto nc) {
+    constexpr int N = decltype(nc)::value;
+    if constexpr (N != Eigen::Dynamic) {
+      const auto Q = CMp<N>(Qm);
+      // Q u_r for the nonzero row g (its entries from e on; e advances).
+      int e = 0;
+      auto qu = [&](size_t g) {
+        Eigen::Matrix<double, N, 1> v = C.val[e] * Q.col(C.col[e]);
+        for (++e; e < C.end[g]; ++e) v.noalias() += C.val[e] * Q.col(C.col[e]);
+        return v;
+      };
+      Eigen::Matrix<double, N, N> Y = Q.col(C.row[0]) * qu(0).transpose();
+      for (size_t g = 1; g < C.row.size(); ++g) Y.noalias() += Q.col(C.row[g]) * qu(g).transpose();
+      Mp<N>(*out) = Y + Y.transpose();
     }
   });
 }
@@ -734,8 +810,18 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     BlockState& st = B_[k];
     const ConeBlock& b = *st.blk;
     const int nv = static_cast<int>(b.vars.size());
-    for (int j = 0; j < nv; ++j) Congruence(st.Q, st.coef[j], &st.At[j]);
-    Congruence(st.Q, st.h, &st.ht);
+    for (int j = 0; j < nv; ++j) {
+      if (st.coef_sparse[j].empty()) {
+        Congruence(st.Q, st.coef[j], &st.At[j]);
+      } else {
+        SparseCongruence(st.Q, st.coef_sparse[j], &st.At[j]);
+      }
+    }
+    if (st.h_sparse.empty()) {
+      Congruence(st.Q, st.h, &st.ht);
+    } else {
+      SparseCongruence(st.Q, st.h_sparse, &st.ht);
+    }
     // Q rz Q' (the residual is fixed for both Newton solves of the iteration).
     Congruence(st.Q, st.rz, &st.rzt);
   }
@@ -1138,9 +1224,12 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     st.At.assign(b.vars.size(), BMat::Zero(b.n, b.n));
     sc_.ScaleBlock(st.index, b.h, 1.0 / sc_.rho, &st.h);
     st.coef.resize(b.vars.size());
+    st.coef_sparse.resize(b.vars.size());
     for (size_t j = 0; j < b.vars.size(); ++j) {
       sc_.ScaleBlock(st.index, b.coef[j], sc_.d(b.vars[j]), &st.coef[j]);
+      st.coef_sparse[j].Build(st.coef[j]);
     }
+    st.h_sparse.Build(st.h);
     st.tmp.resize(b.n, b.n);
     hnorm2 += st.h.squaredNorm();
   }
