@@ -100,6 +100,23 @@ bool NtScaling2(const Eigen::Matrix2d& Ls, const Eigen::Matrix2d& Lz, BMat* rt, 
   return true;
 }
 
+// NtScalingT's scaling from the eigendecomposition P'P = V diag(ev) V'
+// (ev ascending); false (nothing set) when P'P is too ill-conditioned for
+// it (ev_min / ev_max <= 1e-6: NtScalingT then takes the Jacobi SVD of P).
+template <typename Mat, typename Vec, typename BMat, typename BVec>
+bool NtScalingFromEigen(const Mat& P, const Mat& Ls, const Mat& Lz, const Vec& ev, const Mat& V,
+                        BMat* rt, BMat* Qt, BVec* lam) {
+  const double emax = ev(ev.size() - 1);
+  if (!(ev(0) > 1e-6 * emax && std::isfinite(emax))) return false;
+  *lam = ev.cwiseSqrt();
+  const BVec isq = lam->cwiseSqrt().cwiseInverse();
+  const BVec il = isq.cwiseAbs2();  // 1 / lam
+  const Mat U = P * V * il.asDiagonal();
+  *rt = Ls * V * isq.asDiagonal();
+  *Qt = isq.asDiagonal() * U.transpose() * Lz.transpose();
+  return true;
+}
+
 template <typename Mat, typename BMat, typename BVec>
 bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   constexpr bool k2x2 = Mat::RowsAtCompileTime == 2 && Mat::ColsAtCompileTime == 2;
@@ -143,18 +160,7 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
         V = es.eigenvectors();
       }
     }
-    if (ok) {
-      const double emax = ev(ev.size() - 1);
-      if (ev(0) > 1e-6 * emax && std::isfinite(emax)) {
-        *lam = ev.cwiseSqrt();
-        const BVec isq = lam->cwiseSqrt().cwiseInverse();
-        const BVec il = isq.cwiseAbs2();  // 1 / lam
-        const Mat U = P * V * il.asDiagonal();
-        *rt = Ls * V * isq.asDiagonal();
-        *Qt = isq.asDiagonal() * U.transpose() * Lz.transpose();
-        return true;
-      }
-    }
+    if (ok && NtScalingFromEigen(P, Ls, Lz, ev, V, rt, Qt, lam)) return true;
   }
   Eigen::JacobiSVD<Mat> svd(P, Eigen::ComputeFullU | Eigen::ComputeFullV);
   *lam = svd.singularValues();
@@ -163,6 +169,40 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   *rt = Ls * svd.matrixV() * isq.asDiagonal();
   *Qt = isq.asDiagonal() * svd.matrixU().transpose() * Lz.transpose();
   return true;
+}
+
+// NtScalingT for two blocks of the same size N = 3..8 at once, their
+// eigendecompositions of P'P interleaved (SymmetricEigenLanes<N, 2>): lane
+// l's results are bit for bit NtScalingT(S[l], Z[l], ...)'s when done[l];
+// done[l] false: block l needs NtScalingT itself (a Cholesky factor failed,
+// the QR iteration did not converge, or P'P is too ill-conditioned for its
+// eigenvectors), and its outputs are not set.
+template <int N, typename BMat, typename BVec>
+void NtScalingTPair(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<double, N, N>* Z,
+                    BMat* const* rt, BMat* const* Qt, BVec* const* lam, bool* done) {
+  using Mat = Eigen::Matrix<double, N, N>;
+  using Vec = Eigen::Matrix<double, N, 1>;
+  Mat Ls[2], Lz[2], P[2], PtP[2], V[2];
+  Vec ev[2];
+  for (int l = 0; l < 2; ++l) {
+    Eigen::LLT<Mat> ls(S[l]), lz(Z[l]);
+    if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) {
+      done[0] = done[1] = false;  // (rare: both through NtScalingT)
+      return;
+    }
+    Ls[l] = ls.matrixL();
+    Lz[l] = lz.matrixL();
+    P[l] = Lz[l].transpose() * Ls[l];
+    PtP[l] = P[l].transpose() * P[l];
+  }
+  const Mat* a[2] = {&PtP[0], &PtP[1]};
+  Vec* e[2] = {&ev[0], &ev[1]};
+  Mat* v[2] = {&V[0], &V[1]};
+  bool ok[2];
+  SymmetricEigenLanes<N, 2>(a, e, v, ok);
+  for (int l = 0; l < 2; ++l) {
+    done[l] = ok[l] && NtScalingFromEigen(P[l], Ls[l], Lz[l], ev[l], V[l], rt[l], Qt[l], lam[l]);
+  }
 }
 
 // NtScalingT's 2x2 path (the closed-form Cholesky factors, then NtScaling2)

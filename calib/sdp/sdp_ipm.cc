@@ -402,6 +402,41 @@ bool NtScaling(const BVec& lam, const BMat& ds, const BMat& dz, double alpha, BM
   return ok;
 }
 
+// NtScaling for two blocks a, b of the same size n = 3..8 (NtScalingTPair:
+// the same results, their eigendecompositions interleaved); each block
+// NtScalingTPair could not do goes through NtScalingT. False if either
+// fails.
+template <typename BlockState>
+bool NtScalingPair(BlockState& a, BlockState& b, double alpha) {
+  bool ok = true;
+  DispatchSize(a.n, [&](auto nc) {
+    constexpr int N = decltype(nc)::value;
+    if constexpr (N >= 3 && N <= 8) {
+      using Fixed = Eigen::Matrix<double, N, N>;
+      BlockState* st[2] = {&a, &b};
+      Fixed S[2], Z[2];
+      for (int l = 0; l < 2; ++l) {
+        S[l] = (0.5 * alpha) * (CMp<N>(st[l]->ds) + CMp<N>(st[l]->ds).transpose());
+        Z[l] = (0.5 * alpha) * (CMp<N>(st[l]->dz) + CMp<N>(st[l]->dz).transpose());
+        S[l].diagonal() += st[l]->lam;
+        Z[l].diagonal() += st[l]->lam;
+      }
+      decltype(a.r_new)* rt[2] = {&a.r_new, &b.r_new};
+      decltype(a.Q_new)* Qt[2] = {&a.Q_new, &b.Q_new};
+      decltype(a.lam_new)* lam[2] = {&a.lam_new, &b.lam_new};
+      bool done[2];
+      NtScalingTPair<N>(S, Z, rt, Qt, lam, done);
+      for (int l = 0; l < 2 && ok; ++l) {
+        if (!done[l]) ok = NtScalingT<Fixed>(S[l], Z[l], rt[l], Qt[l], lam[l]);
+      }
+    } else {
+      ok = NtScaling(a.lam, a.ds, a.dz, alpha, &a.r_new, &a.Q_new, &a.lam_new) &&
+           NtScaling(b.lam, b.ds, b.dz, alpha, &b.r_new, &b.Q_new, &b.lam_new);
+    }
+  });
+  return ok;
+}
+
 // The scaling update: r <- r r~, Q <- Q~ Q, s = r diag(lam) r', z = Q' diag(lam) Q.
 template <typename BMat, typename BVec>
 void UpdateScaling(const BMat& rt, const BMat& Qt, const BVec& lam, BMat* r, BMat* Q, BMat* s,
@@ -1554,9 +1589,16 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     bool scaled = false;
     for (int bt = 0; bt < 8 && !scaled; ++bt, alpha *= 0.5) {
       scaled = true;
+      // Consecutive blocks of the same size 3..8 two at a time
+      // (NtScalingPair: the same results as NtScaling block by block).
       for (size_t k = 0; k < B_.size() && scaled; ++k) {
         BlockState& st = B_[k];
-        scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &st.r_new, &st.Q_new, &st.lam_new);
+        if (k + 1 < B_.size() && B_[k + 1].n == st.n && st.n >= 3 && st.n <= 8) {
+          scaled = NtScalingPair(st, B_[k + 1], alpha);
+          ++k;
+        } else {
+          scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &st.r_new, &st.Q_new, &st.lam_new);
+        }
       }
       // The batch kLanes blocks at a time (NtScaling2Lanes), each block
       // that needs it through NtScalingT: the same results as NtScalingT

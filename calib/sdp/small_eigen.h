@@ -17,6 +17,7 @@
 // LM step's solve time. Tests: tests/sdp/small_eigen_test.cc.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -100,6 +101,136 @@ void TridiagonalizeFixed(double (&a)[N][N], double (&d)[N], double (&e)[N], doub
   }
 }
 
+// SymmetricEigenFixed for L matrices at once (L = 1 is SymmetricEigenFixed
+// itself): lane l is A[l]'s decomposition, through exactly the operations
+// of a single one in the same order, so that its results are bit for bit
+// the same. The implicit QR steps are a chain of dependent rotations, each
+// waiting for a square root and a division; the lanes' chains are
+// interleaved rotation by rotation so that their latencies overlap (the
+// NT scaling update of two blocks of the same size, NtScalingTPair).
+// ok[l] false: lane l's QR iteration did not converge (30 N steps; ev[l],
+// V[l] not set). V null: eigenvalues only.
+template <int N, int L>
+void SymmetricEigenLanes(const Eigen::Matrix<double, N, N>* const* A,
+                         Eigen::Matrix<double, N, 1>* const* ev,
+                         Eigen::Matrix<double, N, N>* const* V, bool* ok) {
+  const bool vectors = V != nullptr;
+  double a[L][N][N], q[L][N][N], d[L][N], e[L][N];
+  int end[L], steps[L];
+  for (int l = 0; l < L; ++l) {
+    for (int i = 0; i < N; ++i) {
+      for (int j = 0; j < N; ++j) a[l][i][j] = 0.5 * ((*A[l])(i, j) + (*A[l])(j, i));
+    }
+    TridiagonalizeFixed<N>(a[l], d[l], e[l], q[l], vectors);
+    end[l] = N - 1;
+    steps[l] = 0;
+    ok[l] = true;
+  }
+  constexpr double kEps = 0.5 * std::numeric_limits<double>::epsilon();  // unit roundoff
+  for (;;) {
+    int start[L], len[L];
+    double x[L], z[L];
+    int max_len = 0;
+    for (int l = 0; l < L; ++l) {
+      len[l] = 0;
+      if (end[l] <= 0 || !ok[l]) continue;
+      double* dl = d[l];
+      double* el = e[l];
+      for (int i = 0; i < end[l]; ++i) {
+        if (std::abs(el[i]) <= kEps * (std::abs(dl[i]) + std::abs(dl[i + 1]))) el[i] = 0.0;
+      }
+      while (end[l] > 0 && el[end[l] - 1] == 0.0) --end[l];
+      if (end[l] == 0) continue;
+      if (steps[l] >= 30 * N) {
+        ok[l] = false;
+        continue;
+      }
+      ++steps[l];
+      const int en = end[l];
+      int st = en - 1;
+      while (st > 0 && el[st - 1] != 0.0) --st;
+      start[l] = st;
+      // Wilkinson shift: the eigenvalue of the trailing 2x2 closer to d[end].
+      const double td = 0.5 * (dl[en - 1] - dl[en]);
+      const double e2 = el[en - 1] * el[en - 1];
+      const double shift = dl[en] - e2 / (td + (td >= 0.0 ? 1.0 : -1.0) * std::sqrt(td * td + e2));
+      x[l] = dl[st] - shift;
+      z[l] = el[st];
+      len[l] = en - st;
+      max_len = std::max(max_len, len[l]);
+    }
+    if (max_len == 0) break;
+    // Implicit QR step on rows start..end of each lane: chase the bulge with
+    // Givens rotations G_k = [c s; -s c] acting on rows / columns (k, k+1).
+    for (int i = 0; i < max_len; ++i) {
+      for (int l = 0; l < L; ++l) {
+        if (i >= len[l]) continue;
+        const int k = start[l] + i;
+        double* dl = d[l];
+        double* el = e[l];
+        double c = 1.0, s = 0.0;
+        // (c, s) = (x, -z) / sqrt(x^2 + z^2): one square root and one
+        // division on the chain of dependent rotations (the forms with
+        // t = -x / z or -z / x below take one division more: 0.93x the DAQ
+        // margin problem's solve time with this); those, safe from overflow
+        // and underflow, when x^2 + z^2 is outside [1e-300, 1e300].
+        const double xl = x[l], zl = z[l];
+        const double rr = xl * xl + zl * zl;
+        if (rr >= 1e-300 && rr <= 1e300) {
+          const double inv = 1.0 / std::sqrt(rr);
+          c = xl * inv;
+          s = -zl * inv;
+        } else if (zl != 0.0) {
+          if (std::abs(zl) > std::abs(xl)) {
+            const double t = -xl / zl;
+            s = 1.0 / std::sqrt(1.0 + t * t);
+            c = s * t;
+          } else {
+            const double t = -zl / xl;
+            c = 1.0 / std::sqrt(1.0 + t * t);
+            s = c * t;
+          }
+        }
+        const double dk = dl[k], ek = el[k], dk1 = dl[k + 1];
+        const double u = c * dk - s * ek, w = c * ek - s * dk1;
+        dl[k] = c * u - s * w;
+        el[k] = s * u + c * w;
+        dl[k + 1] = s * (s * dk + c * ek) + c * (s * ek + c * dk1);
+        if (k > start[l]) el[k - 1] = c * el[k - 1] - s * zl;
+        x[l] = el[k];
+        if (k + 1 < end[l]) {
+          z[l] = -s * el[k + 1];
+          el[k + 1] *= c;
+        }
+        if (vectors) {
+          for (int r = 0; r < N; ++r) {
+            const double qa = q[l][r][k], qb = q[l][r][k + 1];
+            q[l][r][k] = c * qa - s * qb;
+            q[l][r][k + 1] = s * qa + c * qb;
+          }
+        }
+      }
+    }
+  }
+  for (int l = 0; l < L; ++l) {
+    if (!ok[l]) continue;
+    int order[N];
+    for (int i = 0; i < N; ++i) order[i] = i;
+    for (int i = 1; i < N; ++i) {  // insertion sort by eigenvalue
+      const int k = order[i];
+      int j = i - 1;
+      for (; j >= 0 && d[l][order[j]] > d[l][k]; --j) order[j + 1] = order[j];
+      order[j + 1] = k;
+    }
+    for (int i = 0; i < N; ++i) {
+      (*ev[l])(i) = d[l][order[i]];
+      if (vectors) {
+        for (int r = 0; r < N; ++r) (*V[l])(r, i) = q[l][r][order[i]];
+      }
+    }
+  }
+}
+
 // Eigenvalues of the symmetric part of A in ascending order into *ev, and
 // (if V) the orthonormal eigenvectors as the columns of *V. Returns false if
 // the QR iteration did not converge (30 N steps; not seen in practice): the
@@ -107,88 +238,12 @@ void TridiagonalizeFixed(double (&a)[N][N], double (&d)[N], double (&e)[N], doub
 template <int N>
 bool SymmetricEigenFixed(const Eigen::Matrix<double, N, N>& A, Eigen::Matrix<double, N, 1>* ev,
                          Eigen::Matrix<double, N, N>* V) {
-  const bool vectors = V != nullptr;
-  double a[N][N], q[N][N], d[N], e[N];
-  for (int i = 0; i < N; ++i) {
-    for (int j = 0; j < N; ++j) a[i][j] = 0.5 * (A(i, j) + A(j, i));
-  }
-  TridiagonalizeFixed<N>(a, d, e, q, vectors);
-  constexpr double kEps = 0.5 * std::numeric_limits<double>::epsilon();  // unit roundoff
-  int end = N - 1;
-  for (int steps = 0; end > 0; ++steps) {
-    for (int i = 0; i < end; ++i) {
-      if (std::abs(e[i]) <= kEps * (std::abs(d[i]) + std::abs(d[i + 1]))) e[i] = 0.0;
-    }
-    while (end > 0 && e[end - 1] == 0.0) --end;
-    if (end == 0) break;
-    if (steps >= 30 * N) return false;
-    int start = end - 1;
-    while (start > 0 && e[start - 1] != 0.0) --start;
-    // Wilkinson shift: the eigenvalue of the trailing 2x2 closer to d[end].
-    const double td = 0.5 * (d[end - 1] - d[end]);
-    const double e2 = e[end - 1] * e[end - 1];
-    const double shift = d[end] - e2 / (td + (td >= 0.0 ? 1.0 : -1.0) * std::sqrt(td * td + e2));
-    // Implicit QR step on rows start..end: chase the bulge with Givens
-    // rotations G_k = [c s; -s c] acting on rows / columns (k, k+1).
-    double x = d[start] - shift, z = e[start];
-    for (int k = start; k < end; ++k) {
-      double c = 1.0, s = 0.0;
-      // (c, s) = (x, -z) / sqrt(x^2 + z^2): one square root and one
-      // division on the chain of dependent rotations (the forms with
-      // t = -x / z or -z / x below take one division more: 0.93x the DAQ
-      // margin problem's solve time with this); those, safe from overflow
-      // and underflow, when x^2 + z^2 is outside [1e-300, 1e300].
-      const double rr = x * x + z * z;
-      if (rr >= 1e-300 && rr <= 1e300) {
-        const double inv = 1.0 / std::sqrt(rr);
-        c = x * inv;
-        s = -z * inv;
-      } else if (z != 0.0) {
-        if (std::abs(z) > std::abs(x)) {
-          const double t = -x / z;
-          s = 1.0 / std::sqrt(1.0 + t * t);
-          c = s * t;
-        } else {
-          const double t = -z / x;
-          c = 1.0 / std::sqrt(1.0 + t * t);
-          s = c * t;
-        }
-      }
-      const double dk = d[k], ek = e[k], dk1 = d[k + 1];
-      const double u = c * dk - s * ek, w = c * ek - s * dk1;
-      d[k] = c * u - s * w;
-      e[k] = s * u + c * w;
-      d[k + 1] = s * (s * dk + c * ek) + c * (s * ek + c * dk1);
-      if (k > start) e[k - 1] = c * e[k - 1] - s * z;
-      x = e[k];
-      if (k + 1 < end) {
-        z = -s * e[k + 1];
-        e[k + 1] *= c;
-      }
-      if (vectors) {
-        for (int i = 0; i < N; ++i) {
-          const double qa = q[i][k], qb = q[i][k + 1];
-          q[i][k] = c * qa - s * qb;
-          q[i][k + 1] = s * qa + c * qb;
-        }
-      }
-    }
-  }
-  int order[N];
-  for (int i = 0; i < N; ++i) order[i] = i;
-  for (int i = 1; i < N; ++i) {  // insertion sort by eigenvalue
-    const int k = order[i];
-    int j = i - 1;
-    for (; j >= 0 && d[order[j]] > d[k]; --j) order[j + 1] = order[j];
-    order[j + 1] = k;
-  }
-  for (int i = 0; i < N; ++i) {
-    (*ev)(i) = d[order[i]];
-    if (vectors) {
-      for (int r = 0; r < N; ++r) (*V)(r, i) = q[r][order[i]];
-    }
-  }
-  return true;
+  const Eigen::Matrix<double, N, N>* a[1] = {&A};
+  Eigen::Matrix<double, N, 1>* e[1] = {ev};
+  Eigen::Matrix<double, N, N>* v[1] = {V};
+  bool ok[1];
+  SymmetricEigenLanes<N, 1>(a, e, V != nullptr ? v : nullptr, ok);
+  return ok[0];
 }
 
 }  // namespace sdp_internal

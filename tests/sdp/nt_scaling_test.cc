@@ -3,13 +3,17 @@
 // for bit, on seeded random pairs of every kind the closed forms branch on
 // (well and badly conditioned, diagonal, eigenvalues in either order,
 // indefinite and non-finite input), and NtScalingT's outputs against the
-// definition: S = r~ diag(lam) r~', Z = Q~' diag(lam) Q~, Q~ r~ = I.
+// definition: S = r~ diag(lam) r~', Z = Q~' diag(lam) Q~, Q~ r~ = I. And
+// NtScalingTPair (two blocks of size 3..8 at once) bit for bit against
+// NtScalingT block by block.
 #include <cmath>
 #include <limits>
 #include <random>
 #include <string>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 #include <gtest/gtest.h>
 
 #include "calib/sdp/nt_scaling.h"
@@ -21,6 +25,7 @@ using Eigen::Matrix2d;
 using Eigen::Vector2d;
 using sdp_internal::NtScaling2Lanes;
 using sdp_internal::NtScalingT;
+using sdp_internal::NtScalingTPair;
 
 Matrix2d Rotation(double theta) {
   Matrix2d R;
@@ -153,6 +158,72 @@ TEST(NtScaling2x2, NtScalingTMeetsItsDefinition) {
     EXPECT_LE((Qt.transpose() * L * Qt - c.Z).norm(), 1e-12 * c.Z.norm()) << c.what;
     EXPECT_LE((Qt * rt - Matrix2d::Identity()).norm(), 1e-12) << c.what;
   }
+}
+
+// Random positive definite pairs (S, Z) of size N: well conditioned, near
+// the central path (S Z ~ mu I), badly conditioned (P'P beyond the
+// eigenvector path's 1e-6: NtScalingT's Jacobi SVD), and indefinite (both
+// fail): NtScalingTPair's lanes, where done, are bit for bit NtScalingT's,
+// and where not, NtScalingT is what the caller runs.
+template <int N>
+void PairIsBitForBit() {
+  using Mat = Eigen::Matrix<double, N, N>;
+  using Vec = Eigen::Matrix<double, N, 1>;
+  std::mt19937 rng(1224);
+  std::normal_distribution<double> g;
+  auto spd = [&](double cond) {
+    Mat X;
+    for (int i = 0; i < N; ++i)
+      for (int j = 0; j < N; ++j) X(i, j) = g(rng);
+    const Mat Q = Eigen::HouseholderQR<Mat>(X).householderQ() * Mat::Identity();
+    Vec d;
+    for (int i = 0; i < N; ++i) d(i) = std::pow(cond, static_cast<double>(i) / (N - 1));
+    Mat M = Q * d.asDiagonal() * Q.transpose();
+    return Mat(0.5 * (M + M.transpose()));
+  };
+  std::vector<Mat> mats = {spd(2.0), spd(10.0), spd(1e3), spd(1e9), spd(1.0 + 1e-9)};
+  Mat indefinite = spd(10.0);
+  indefinite(0, 0) = -1.0;
+  mats.push_back(indefinite);
+  int done_count = 0, pairs = 0;
+  for (size_t i = 0; i < mats.size(); ++i) {
+    for (size_t j = 0; j < mats.size(); ++j) {
+      const Mat S[2] = {mats[i], mats[j]};
+      const Mat Z[2] = {mats[(i + 1) % mats.size()], mats[(j + 2) % mats.size()]};
+      Mat rt[2], Qt[2];
+      Vec lam[2];
+      Mat* prt[2] = {&rt[0], &rt[1]};
+      Mat* pQt[2] = {&Qt[0], &Qt[1]};
+      Vec* plam[2] = {&lam[0], &lam[1]};
+      bool done[2];
+      NtScalingTPair<N>(S, Z, prt, pQt, plam, done);
+      for (int l = 0; l < 2; ++l) {
+        ++pairs;
+        Mat rt1, Qt1;
+        Vec lam1;
+        const bool ok1 = NtScalingT(S[l], Z[l], &rt1, &Qt1, &lam1);
+        if (!done[l]) continue;
+        ++done_count;
+        ASSERT_TRUE(ok1);
+        for (int a = 0; a < N; ++a) {
+          EXPECT_EQ(lam[l](a), lam1(a)) << "N " << N;
+          for (int b = 0; b < N; ++b) {
+            EXPECT_EQ(rt[l](a, b), rt1(a, b));
+            EXPECT_EQ(Qt[l](a, b), Qt1(a, b));
+          }
+        }
+      }
+    }
+  }
+  // (An indefinite matrix in either lane sends both through NtScalingT.)
+  EXPECT_GE(done_count, pairs / 4) << "N " << N;
+}
+
+TEST(NtScalingPair, IsBitForBitNtScalingT) {
+  PairIsBitForBit<3>();
+  PairIsBitForBit<4>();
+  PairIsBitForBit<6>();
+  PairIsBitForBit<8>();
 }
 
 }  // namespace

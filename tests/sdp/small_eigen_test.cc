@@ -1,8 +1,12 @@
 // SymmetricEigenFixed (calib/sdp/small_eigen.h) against the definition
 // (residual A V - V diag(ev), orthogonality, ascending order) and against
 // Eigen's SelfAdjointEigenSolver, on random, clustered, repeated, diagonal,
-// zero, rank-one, tridiagonal and badly scaled matrices of every size 3..8.
+// zero, rank-one, tridiagonal and badly scaled matrices of every size 3..8;
+// and SymmetricEigenLanes<N, 2> (two decompositions interleaved) bit for bit
+// against two single ones.
 #include <random>
+#include <string>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
@@ -13,6 +17,7 @@ namespace quarch {
 namespace {
 
 using sdp_internal::SymmetricEigenFixed;
+using sdp_internal::SymmetricEigenLanes;
 
 template <int N>
 using Mat = Eigen::Matrix<double, N, N>;
@@ -107,6 +112,62 @@ TEST(SmallEigen, UsesTheSymmetricPart) {
   ASSERT_TRUE(SymmetricEigenFixed<4>(S, &ev_sym, nullptr));
   EXPECT_LE((ev - ev_sym).norm(), 1e-14);
   EXPECT_LE((S * V - V * ev.asDiagonal()).norm(), 1e-13);
+}
+
+// Two lanes, each pairing matrices of different kinds (so that the lanes
+// deflate and converge at different steps), with and without vectors: each
+// lane's eigenvalues and vectors are bit for bit a single decomposition's.
+template <int N>
+void LanesAreBitForBit() {
+  std::mt19937 rng(20261224);
+  std::normal_distribution<double> g;
+  std::vector<Mat<N>> kinds;
+  for (int t = 0; t < 6; ++t) {
+    Mat<N> X;
+    for (int i = 0; i < N; ++i)
+      for (int j = 0; j < N; ++j) X(i, j) = g(rng);
+    kinds.push_back(X + X.transpose());
+  }
+  Vec<N> d;
+  for (int i = 0; i < N; ++i) d(i) = 1.0 + 1e-9 * g(rng);  // clustered
+  const Mat<N> Q = RandomOrthogonal<N>(&rng);
+  kinds.push_back(Q * d.asDiagonal() * Q.transpose());
+  kinds.push_back(Mat<N>::Identity());
+  kinds.push_back(Mat<N>::Zero());
+  kinds.push_back(1e-150 * kinds[0]);
+  kinds.push_back(1e150 * kinds[1]);
+  for (size_t a = 0; a < kinds.size(); ++a) {
+    for (size_t b = 0; b < kinds.size(); ++b) {
+      for (const bool vectors : {true, false}) {
+        const Mat<N>* A[2] = {&kinds[a], &kinds[b]};
+        Vec<N> ev[2], ev1[2];
+        Mat<N> V[2], V1[2];
+        Vec<N>* e[2] = {&ev[0], &ev[1]};
+        Mat<N>* v[2] = {&V[0], &V[1]};
+        bool ok[2];
+        SymmetricEigenLanes<N, 2>(A, e, vectors ? v : nullptr, ok);
+        for (int l = 0; l < 2; ++l) {
+          const bool ok1 = SymmetricEigenFixed<N>(*A[l], &ev1[l], vectors ? &V1[l] : nullptr);
+          ASSERT_EQ(ok[l], ok1);
+          ASSERT_TRUE(ok1);
+          for (int i = 0; i < N; ++i) {
+            EXPECT_EQ(ev[l](i), ev1[l](i)) << "N " << N << " kinds " << a << ", " << b;
+            if (!vectors) continue;
+            for (int r = 0; r < N; ++r) EXPECT_EQ(V[l](r, i), V1[l](r, i));
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(SmallEigen, LanesAreBitForBitSingleDecompositions) {
+  LanesAreBitForBit<3>();
+  LanesAreBitForBit<4>();
+  LanesAreBitForBit<5>();
+  LanesAreBitForBit<6>();
+  LanesAreBitForBit<7>();
+  LanesAreBitForBit<8>();
 }
 
 }  // namespace
