@@ -171,23 +171,23 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
   return true;
 }
 
-// NtScalingT for two blocks of the same size N = 3..8 at once, their
-// eigendecompositions of P'P interleaved (SymmetricEigenLanes<N, 2>): lane
+// NtScalingT for L blocks of the same size N = 3..8 at once, their
+// eigendecompositions of P'P interleaved (SymmetricEigenLanes<N, L>): lane
 // l's results are bit for bit NtScalingT(S[l], Z[l], ...)'s when done[l];
 // done[l] false: block l needs NtScalingT itself (a Cholesky factor failed,
-// the QR iteration did not converge, or P'P is too ill-conditioned for its
-// eigenvectors), and its outputs are not set.
-template <int N, typename BMat, typename BVec>
-void NtScalingTPair(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<double, N, N>* Z,
-                    BMat* const* rt, BMat* const* Qt, BVec* const* lam, bool* done) {
+// in any lane, the QR iteration did not converge, or P'P is too
+// ill-conditioned for its eigenvectors), and its outputs are not set.
+template <int N, int L, typename BMat, typename BVec>
+void NtScalingTLanes(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<double, N, N>* Z,
+                     BMat* const* rt, BMat* const* Qt, BVec* const* lam, bool* done) {
   using Mat = Eigen::Matrix<double, N, N>;
   using Vec = Eigen::Matrix<double, N, 1>;
-  Mat Ls[2], Lz[2], P[2], PtP[2], V[2];
-  Vec ev[2];
-  for (int l = 0; l < 2; ++l) {
+  Mat Ls[L], Lz[L], P[L], PtP[L], V[L];
+  Vec ev[L];
+  for (int l = 0; l < L; ++l) {
     Eigen::LLT<Mat> ls(S[l]), lz(Z[l]);
     if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) {
-      done[0] = done[1] = false;  // (rare: both through NtScalingT)
+      for (int i = 0; i < L; ++i) done[i] = false;  // (rare: all through NtScalingT)
       return;
     }
     Ls[l] = ls.matrixL();
@@ -195,14 +195,26 @@ void NtScalingTPair(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<do
     P[l] = Lz[l].transpose() * Ls[l];
     PtP[l] = P[l].transpose() * P[l];
   }
-  const Mat* a[2] = {&PtP[0], &PtP[1]};
-  Vec* e[2] = {&ev[0], &ev[1]};
-  Mat* v[2] = {&V[0], &V[1]};
-  bool ok[2];
-  SymmetricEigenLanes<N, 2>(a, e, v, ok);
-  for (int l = 0; l < 2; ++l) {
+  const Mat* a[L];
+  Vec* e[L];
+  Mat* v[L];
+  for (int l = 0; l < L; ++l) {
+    a[l] = &PtP[l];
+    e[l] = &ev[l];
+    v[l] = &V[l];
+  }
+  bool ok[L];
+  SymmetricEigenLanes<N, L>(a, e, v, ok);
+  for (int l = 0; l < L; ++l) {
     done[l] = ok[l] && NtScalingFromEigen(P[l], Ls[l], Lz[l], ev[l], V[l], rt[l], Qt[l], lam[l]);
   }
+}
+
+// Two lanes (the form the tests compare bit for bit).
+template <int N, typename BMat, typename BVec>
+void NtScalingTPair(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<double, N, N>* Z,
+                    BMat* const* rt, BMat* const* Qt, BVec* const* lam, bool* done) {
+  NtScalingTLanes<N, 2>(S, Z, rt, Qt, lam, done);
 }
 
 // NtScalingT's 2x2 path (the closed-form Cholesky factors, then NtScaling2)

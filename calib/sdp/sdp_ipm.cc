@@ -402,36 +402,40 @@ bool NtScaling(const BVec& lam, const BMat& ds, const BMat& dz, double alpha, BM
   return ok;
 }
 
-// NtScaling for two blocks a, b of the same size n = 3..8 (NtScalingTPair:
-// the same results, their eigendecompositions interleaved); each block
-// NtScalingTPair could not do goes through NtScalingT. False if either
-// fails.
-template <typename BlockState>
-bool NtScalingPair(BlockState& a, BlockState& b, double alpha) {
+// NtScaling for L blocks st[0..L-1] of the same size n = 3..8
+// (NtScalingTLanes: the same results, their eigendecompositions
+// interleaved); each block NtScalingTLanes could not do goes through
+// NtScalingT. False if any fails.
+template <int L, typename BlockState>
+bool NtScalingGroup(BlockState* const* st, double alpha) {
   bool ok = true;
-  DispatchSize(a.n, [&](auto nc) {
+  DispatchSize(st[0]->n, [&](auto nc) {
     constexpr int N = decltype(nc)::value;
     if constexpr (N >= 3 && N <= 8) {
       using Fixed = Eigen::Matrix<double, N, N>;
-      BlockState* st[2] = {&a, &b};
-      Fixed S[2], Z[2];
-      for (int l = 0; l < 2; ++l) {
+      Fixed S[L], Z[L];
+      decltype(st[0]->r_new)* rt[L];
+      decltype(st[0]->Q_new)* Qt[L];
+      decltype(st[0]->lam_new)* lam[L];
+      for (int l = 0; l < L; ++l) {
         S[l] = (0.5 * alpha) * (CMp<N>(st[l]->ds) + CMp<N>(st[l]->ds).transpose());
         Z[l] = (0.5 * alpha) * (CMp<N>(st[l]->dz) + CMp<N>(st[l]->dz).transpose());
         S[l].diagonal() += st[l]->lam;
         Z[l].diagonal() += st[l]->lam;
+        rt[l] = &st[l]->r_new;
+        Qt[l] = &st[l]->Q_new;
+        lam[l] = &st[l]->lam_new;
       }
-      decltype(a.r_new)* rt[2] = {&a.r_new, &b.r_new};
-      decltype(a.Q_new)* Qt[2] = {&a.Q_new, &b.Q_new};
-      decltype(a.lam_new)* lam[2] = {&a.lam_new, &b.lam_new};
-      bool done[2];
-      NtScalingTPair<N>(S, Z, rt, Qt, lam, done);
-      for (int l = 0; l < 2 && ok; ++l) {
+      bool done[L];
+      NtScalingTLanes<N, L>(S, Z, rt, Qt, lam, done);
+      for (int l = 0; l < L && ok; ++l) {
         if (!done[l]) ok = NtScalingT<Fixed>(S[l], Z[l], rt[l], Qt[l], lam[l]);
       }
     } else {
-      ok = NtScaling(a.lam, a.ds, a.dz, alpha, &a.r_new, &a.Q_new, &a.lam_new) &&
-           NtScaling(b.lam, b.ds, b.dz, alpha, &b.r_new, &b.Q_new, &b.lam_new);
+      for (int l = 0; l < L && ok; ++l) {
+        ok = NtScaling(st[l]->lam, st[l]->ds, st[l]->dz, alpha, &st[l]->r_new, &st[l]->Q_new,
+                       &st[l]->lam_new);
+      }
     }
   });
   return ok;
@@ -1589,16 +1593,26 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     bool scaled = false;
     for (int bt = 0; bt < 8 && !scaled; ++bt, alpha *= 0.5) {
       scaled = true;
-      // Consecutive blocks of the same size 3..8 two at a time
-      // (NtScalingPair: the same results as NtScaling block by block).
-      for (size_t k = 0; k < B_.size() && scaled; ++k) {
+      // Runs of consecutive blocks of the same size 3..8 up to kMaxLanes at
+      // a time (NtScalingGroup: the same results as NtScaling block by
+      // block).
+      constexpr size_t kMaxLanes = 4;
+      for (size_t k = 0; k < B_.size() && scaled;) {
         BlockState& st = B_[k];
-        if (k + 1 < B_.size() && B_[k + 1].n == st.n && st.n >= 3 && st.n <= 8) {
-          scaled = NtScalingPair(st, B_[k + 1], alpha);
-          ++k;
-        } else {
-          scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &st.r_new, &st.Q_new, &st.lam_new);
+        size_t run = 1;
+        if (st.n >= 3 && st.n <= 8) {
+          while (run < kMaxLanes && k + run < B_.size() && B_[k + run].n == st.n) ++run;
         }
+        BlockState* group[kMaxLanes];
+        for (size_t l = 0; l < run; ++l) group[l] = &B_[k + l];
+        switch (run) {
+          case 4: scaled = NtScalingGroup<4>(group, alpha); break;
+          case 3: scaled = NtScalingGroup<3>(group, alpha); break;
+          case 2: scaled = NtScalingGroup<2>(group, alpha); break;
+          default:
+            scaled = NtScaling(st.lam, st.ds, st.dz, alpha, &st.r_new, &st.Q_new, &st.lam_new);
+        }
+        k += run;
       }
       // The batch kLanes blocks at a time (NtScaling2Lanes), each block
       // that needs it through NtScalingT: the same results as NtScalingT
