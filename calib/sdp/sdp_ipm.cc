@@ -885,6 +885,39 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     const int nv = static_cast<int>(b.vars.size());
     DispatchSize(st.n, [&](auto nc) {
       constexpr int N = decltype(nc)::value;
+      if constexpr (N != Eigen::Dynamic && N >= 3) {
+        // The scaled matrices' lower triangles packed (off-diagonal entries
+        // times sqrt 2, so that the packed dot products are the trace inner
+        // products): N (N + 1) / 2 products per pair instead of N^2.
+        constexpr int T = N * (N + 1) / 2;
+        constexpr int kMaxPacked = 16;
+        if (nv <= kMaxPacked) {
+          double pk[kMaxPacked][T];
+          const double sqrt2 = std::sqrt(2.0);
+          for (int i = 0; i < nv; ++i) {
+            const auto Ai = CMp<N>(st.At[i]);
+            int t = 0;
+            for (int c = 0; c < N; ++c) {
+              pk[i][t++] = Ai(c, c);
+              for (int r = c + 1; r < N; ++r) pk[i][t++] = sqrt2 * Ai(r, c);
+            }
+          }
+          using Packed = Eigen::Map<const Eigen::Matrix<double, T, 1>>;
+          for (int i = 0; i < nv; ++i) {
+            const Packed pi(pk[i]);
+            for (int j = 0; j <= i; ++j) {
+              const double v = pi.dot(Packed(pk[j]));
+              const int a = b.vars[i], c = b.vars[j];
+              if (a >= c) {
+                M_(a, c) += v;
+              } else {
+                M_(c, a) += v;
+              }
+            }
+          }
+          return;
+        }
+      }
       for (int i = 0; i < nv; ++i) {
         const auto Ai = CMp<N>(st.At[i]);
         for (int j = 0; j <= i; ++j) {
