@@ -210,13 +210,6 @@ void NtScalingTLanes(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<d
   }
 }
 
-// Two lanes (the form the tests compare bit for bit).
-template <int N, typename BMat, typename BVec>
-void NtScalingTPair(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<double, N, N>* Z,
-                    BMat* const* rt, BMat* const* Qt, BVec* const* lam, bool* done) {
-  NtScalingTLanes<N, 2>(S, Z, rt, Qt, lam, done);
-}
-
 // NtScalingT's 2x2 path (the closed-form Cholesky factors, then NtScaling2)
 // for kLanes blocks at once: lane l of every array below is block l, and
 // each lane goes through exactly NtScaling2's operations in the same order

@@ -148,16 +148,19 @@ struct SparseCoef {
   std::vector<int> col;  // their columns (>= row[g]) and values
   std::vector<double> val;
   bool empty() const { return row.empty(); }
+  void Clear() {
+    row.clear();
+    end.clear();
+    col.clear();
+    val.clear();
+  }
   // Fills the representation from C (n x n, symmetric) if it is worth it:
   // n (nonzeros) + n^2 (rows + 1) <= kMaxCostRatio 2 n^3; else leaves it
   // empty. Only for n = 3..8 (the fixed-size kernels; a 2x2 block's dense
   // product is a handful of operations).
   template <typename Mat>
   void Build(const Mat& C) {
-    row.clear();
-    end.clear();
-    col.clear();
-    val.clear();
+    Clear();
     const int n = static_cast<int>(C.rows());
     if (n < 3 || n > 8) return;
     for (int r = 0; r < n; ++r) {
@@ -176,12 +179,7 @@ struct SparseCoef {
     }
     constexpr double kMaxCostRatio = 0.6;
     const double cost = n * static_cast<double>(col.size()) + n * n * (row.size() + 1.0);
-    if (row.empty() || cost > kMaxCostRatio * 2.0 * n * n * n) {
-      row.clear();
-      end.clear();
-      col.clear();
-      val.clear();
-    }
+    if (cost > kMaxCostRatio * 2.0 * n * n * n) Clear();
   }
 };
 
@@ -384,6 +382,16 @@ double MaxStep(const BVec& lam, const BMat& D, double bound) {
   return emin < 0 ? std::min(bound, -1.0 / emin) : bound;
 }
 
+// diag(lam) + alpha D (D symmetrised), the new iterate s~ or z~ of a block,
+// as an N x N matrix (BMat when N is dynamic).
+template <int N, typename BMat, typename BVec>
+auto SteppedIterate(const BVec& lam, const BMat& D, double alpha) {
+  using Fixed = std::conditional_t<N == Eigen::Dynamic, BMat, Eigen::Matrix<double, N, N>>;
+  Fixed X = (0.5 * alpha) * (CMp<N>(D) + CMp<N>(D).transpose());
+  X.diagonal() += lam;
+  return X;
+}
+
 // The NT scaling of the new iterate (s~, z~) = (diag(lam) + alpha ds,
 // diag(lam) + alpha dz) (symmetrised), on fixed-size matrices for n <= 8.
 template <typename BMat, typename BVec>
@@ -392,12 +400,9 @@ bool NtScaling(const BVec& lam, const BMat& ds, const BMat& dz, double alpha, BM
   bool ok = false;
   DispatchSize(static_cast<int>(lam.size()), [&](auto nc) {
     constexpr int N = decltype(nc)::value;
-    using Fixed = std::conditional_t<N == Eigen::Dynamic, BMat, Eigen::Matrix<double, N, N>>;
-    Fixed S = (0.5 * alpha) * (CMp<N>(ds) + CMp<N>(ds).transpose());
-    Fixed Z = (0.5 * alpha) * (CMp<N>(dz) + CMp<N>(dz).transpose());
-    S.diagonal() += lam;
-    Z.diagonal() += lam;
-    ok = NtScalingT<Fixed>(S, Z, rt, Qt, lam_new);
+    const auto S = SteppedIterate<N>(lam, ds, alpha);
+    const auto Z = SteppedIterate<N>(lam, dz, alpha);
+    ok = NtScalingT(S, Z, rt, Qt, lam_new);
   });
   return ok;
 }
@@ -418,10 +423,8 @@ bool NtScalingGroup(BlockState* const* st, double alpha) {
       decltype(st[0]->Q_new)* Qt[L];
       decltype(st[0]->lam_new)* lam[L];
       for (int l = 0; l < L; ++l) {
-        S[l] = (0.5 * alpha) * (CMp<N>(st[l]->ds) + CMp<N>(st[l]->ds).transpose());
-        Z[l] = (0.5 * alpha) * (CMp<N>(st[l]->dz) + CMp<N>(st[l]->dz).transpose());
-        S[l].diagonal() += st[l]->lam;
-        Z[l].diagonal() += st[l]->lam;
+        S[l] = SteppedIterate<N>(st[l]->lam, st[l]->ds, alpha);
+        Z[l] = SteppedIterate<N>(st[l]->lam, st[l]->dz, alpha);
         rt[l] = &st[l]->r_new;
         Qt[l] = &st[l]->Q_new;
         lam[l] = &st[l]->lam_new;

@@ -107,7 +107,8 @@ void TridiagonalizeFixed(double (&a)[N][N], double (&d)[N], double (&e)[N], doub
 // the same. The implicit QR steps are a chain of dependent rotations, each
 // waiting for a square root and a division; the lanes' chains are
 // interleaved rotation by rotation so that their latencies overlap (the
-// NT scaling update of two blocks of the same size, NtScalingTPair).
+// NT scaling update of up to four blocks of the same size,
+// NtScalingTLanes).
 // ok[l] false: lane l's QR iteration did not converge (30 N steps; ev[l],
 // V[l] not set). V null: eigenvalues only.
 template <int N, int L>

@@ -4,7 +4,7 @@
 // (well and badly conditioned, diagonal, eigenvalues in either order,
 // indefinite and non-finite input), and NtScalingT's outputs against the
 // definition: S = r~ diag(lam) r~', Z = Q~' diag(lam) Q~, Q~ r~ = I. And
-// NtScalingTPair (two blocks of size 3..8 at once) bit for bit against
+// NtScalingTLanes (two blocks of size 3..8 at once) bit for bit against
 // NtScalingT block by block.
 #include <cmath>
 #include <limits>
@@ -25,7 +25,7 @@ using Eigen::Matrix2d;
 using Eigen::Vector2d;
 using sdp_internal::NtScaling2Lanes;
 using sdp_internal::NtScalingT;
-using sdp_internal::NtScalingTPair;
+using sdp_internal::NtScalingTLanes;
 
 Matrix2d Rotation(double theta) {
   Matrix2d R;
@@ -163,7 +163,7 @@ TEST(NtScaling2x2, NtScalingTMeetsItsDefinition) {
 // Random positive definite pairs (S, Z) of size N: well conditioned, near
 // the central path (S Z ~ mu I), badly conditioned (P'P beyond the
 // eigenvector path's 1e-6: NtScalingT's Jacobi SVD), and indefinite (both
-// fail): NtScalingTPair's lanes, where done, are bit for bit NtScalingT's,
+// fail): NtScalingTLanes' lanes, where done, are bit for bit NtScalingT's,
 // and where not, NtScalingT is what the caller runs.
 template <int N>
 void PairIsBitForBit() {
@@ -196,7 +196,7 @@ void PairIsBitForBit() {
       Mat* pQt[2] = {&Qt[0], &Qt[1]};
       Vec* plam[2] = {&lam[0], &lam[1]};
       bool done[2];
-      NtScalingTPair<N>(S, Z, prt, pQt, plam, done);
+      NtScalingTLanes<N, 2>(S, Z, prt, pQt, plam, done);
       for (int l = 0; l < 2; ++l) {
         ++pairs;
         Mat rt1, Qt1;
