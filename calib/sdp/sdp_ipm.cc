@@ -952,18 +952,25 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   if (W_.k > 0) add_gram(W_.At);
   if (P_.num_lp() > 0) add_gram(Atl_);
   // Its Cholesky factor R'R = M + reg I (a tiny Tikhonov term keeps R
-  // invertible) when M is well conditioned: the factor's diagonal spreads by
-  // less than kCholeskyMinDiagonalRatio (cond(M) < ~1e8); the refinement step
-  // in SolveSchur then recovers what forming M loses. Otherwise (e.g. near
-  // the optimum of the LM step (22)) M is not factored directly: a QR
-  // factorisation of the stacked scaled constraint matrix A~ (one row per
-  // upper-triangular entry of each block, off-diagonal entries weighted by
-  // sqrt 2 so that row inner products give traces, then the LP rows and m
-  // rows for the Tikhonov term) yields R with R'R = M + reg I and
-  // cond(R) = sqrt(cond(M)), which keeps the dual residual from stagnating on
-  // badly conditioned problems.
+  // invertible) unless M is very badly conditioned: the factor's diagonal
+  // spreads by less than kCholeskyMinDiagonalRatio (cond(M) < ~1e14); the
+  // refinement step in SolveSchur then recovers what forming M loses.
+  // Otherwise M is not factored directly: a QR factorisation of the stacked
+  // scaled constraint matrix A~ (one row per upper-triangular entry of each
+  // block, off-diagonal entries weighted by sqrt 2 so that row inner products
+  // give traces, then the LP rows and m rows for the Tikhonov term) yields R
+  // with R'R = M + reg I and cond(R) = sqrt(cond(M)), which keeps the dual
+  // residual from stagnating on badly conditioned problems. (The ratio was
+  // 1e-4, cond(M) < ~1e8, until session 26: then ~40 % of the DAQ margin
+  // problem's iterations took the QR path, ~11 % of its instructions with
+  // the stacking and the refinement's products with A~. At 1e-7 none did,
+  // on 500 seeded instances each of the DAQ margin, QUARCH (19) at 8 and 32
+  // views and the LM step (22) at 4 and 8 views: no status changed, the
+  // iterations changed by -4 .. +1 in total per class, the objectives by at
+  // most 2e-8 relative and the final residuals not at all; 1e-8 and no QR
+  // path at all gave the same there, and every SDP test passes with either.)
   const double reg = 1e-14 * std::max(1.0, M_.diagonal().maxCoeff());
-  constexpr double kCholeskyMinDiagonalRatio = 1e-4;
+  constexpr double kCholeskyMinDiagonalRatio = 1e-7;
   use_qr_ = false;
   if (CholeskyUpper(reg)) {
     const auto d = R_.diagonal();
