@@ -335,6 +335,17 @@ void Congruence(const BMat& Q, const BMat& A, BMat* out) {
   });
 }
 
+// *out = Q C Q' of a block's coefficient matrix C, from its nonzeros
+// (SparseCongruence) when Cs holds them, else dense (Congruence).
+template <typename BMat>
+void CoefCongruence(const BMat& Q, const BMat& C, const SparseCoef& Cs, BMat* out) {
+  if (Cs.empty()) {
+    Congruence(Q, C, out);
+  } else {
+    SparseCongruence(Q, Cs, out);
+  }
+}
+
 // min(bound, max alpha with diag(lam) + alpha D >= 0) (inf if unlimited).
 // A block that does not limit the step below `bound` is recognised by one
 // Cholesky factorisation of I + bound E (E = L^-1/2 D L^-1/2), so the
@@ -852,18 +863,8 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     BlockState& st = B_[k];
     const ConeBlock& b = *st.blk;
     const int nv = static_cast<int>(b.vars.size());
-    for (int j = 0; j < nv; ++j) {
-      if (st.coef_sparse[j].empty()) {
-        Congruence(st.Q, st.coef[j], &st.At[j]);
-      } else {
-        SparseCongruence(st.Q, st.coef_sparse[j], &st.At[j]);
-      }
-    }
-    if (st.h_sparse.empty()) {
-      Congruence(st.Q, st.h, &st.ht);
-    } else {
-      SparseCongruence(st.Q, st.h_sparse, &st.ht);
-    }
+    for (int j = 0; j < nv; ++j) CoefCongruence(st.Q, st.coef[j], st.coef_sparse[j], &st.At[j]);
+    CoefCongruence(st.Q, st.h, st.h_sparse, &st.ht);
     // Q rz Q' (the residual is fixed for both Newton solves of the iteration).
     Congruence(st.Q, st.rz, &st.rzt);
   }
@@ -886,6 +887,15 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     const BlockState& st = B_[k];
     const ConeBlock& b = *st.blk;
     const int nv = static_cast<int>(b.vars.size());
+    // <At_i, At_j> into M's lower triangle (variables b.vars[i], b.vars[j]).
+    auto add = [&](int i, int j, double v) {
+      const int a = b.vars[i], c = b.vars[j];
+      if (a >= c) {
+        M_(a, c) += v;
+      } else {
+        M_(c, a) += v;
+      }
+    };
     DispatchSize(st.n, [&](auto nc) {
       constexpr int N = decltype(nc)::value;
       if constexpr (N != Eigen::Dynamic && N >= 3) {
@@ -908,30 +918,14 @@ bool Ipm<BMat, BVec>::FactorSchur() {
           using Packed = Eigen::Map<const Eigen::Matrix<double, T, 1>>;
           for (int i = 0; i < nv; ++i) {
             const Packed pi(pk[i]);
-            for (int j = 0; j <= i; ++j) {
-              const double v = pi.dot(Packed(pk[j]));
-              const int a = b.vars[i], c = b.vars[j];
-              if (a >= c) {
-                M_(a, c) += v;
-              } else {
-                M_(c, a) += v;
-              }
-            }
+            for (int j = 0; j <= i; ++j) add(i, j, pi.dot(Packed(pk[j])));
           }
           return;
         }
       }
       for (int i = 0; i < nv; ++i) {
         const auto Ai = CMp<N>(st.At[i]);
-        for (int j = 0; j <= i; ++j) {
-          const double v = Ai.cwiseProduct(CMp<N>(st.At[j])).sum();
-          const int a = b.vars[i], c = b.vars[j];
-          if (a >= c) {
-            M_(a, c) += v;
-          } else {
-            M_(c, a) += v;
-          }
-        }
+        for (int j = 0; j <= i; ++j) add(i, j, Ai.cwiseProduct(CMp<N>(st.At[j])).sum());
       }
     });
   }
@@ -960,10 +954,10 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   // block, off-diagonal entries weighted by sqrt 2 so that row inner products
   // give traces, then the LP rows and m rows for the Tikhonov term) yields R
   // with R'R = M + reg I and cond(R) = sqrt(cond(M)), which keeps the dual
-  // residual from stagnating on badly conditioned problems. (The ratio was
-  // 1e-4, cond(M) < ~1e8, until session 26: then ~40 % of the DAQ margin
-  // problem's iterations took the QR path, ~11 % of its instructions with
-  // the stacking and the refinement's products with A~. At 1e-7 none did,
+  // residual from stagnating on badly conditioned problems. (With the former
+  // ratio 1e-4, cond(M) < ~1e8, ~40 % of the DAQ margin problem's iterations
+  // took the QR path, ~11 % of its instructions with the stacking and the
+  // refinement's products with A~. At 1e-7 none did,
   // on 500 seeded instances each of the DAQ margin, QUARCH (19) at 8 and 32
   // views and the LM step (22) at 4 and 8 views: no status changed, the
   // iterations changed by -4 .. +1 in total per class, the objectives by at
