@@ -17,6 +17,33 @@
 namespace quarch {
 namespace sdp_internal {
 
+// The lower Cholesky factor L L' = A of a fixed-size symmetric positive
+// definite matrix (A's lower triangle read; L's strict upper triangle set to
+// zero), by columns (Golub & Van Loan, Matrix Computations, Alg. 4.2.2).
+// False if a pivot is not positive (or not a number). Eigen's LLT, which
+// this replaces in the scaling update, spent ~860 instructions on a 6x6
+// factor (its copy of A, the L1 norm it keeps for rcond(), its blocked
+// driver); this is the same unblocked algorithm written out, with one
+// reciprocal per column instead of a division per entry.
+template <int N>
+bool CholeskyLowerFixed(const Eigen::Matrix<double, N, N>& A, Eigen::Matrix<double, N, N>* L) {
+  for (int j = 0; j < N; ++j) {
+    double d = A(j, j);
+    for (int k = 0; k < j; ++k) d -= (*L)(j, k) * (*L)(j, k);
+    if (!(d > 0.0)) return false;
+    const double ljj = std::sqrt(d);
+    const double inv = 1.0 / ljj;
+    (*L)(j, j) = ljj;
+    for (int i = 0; i < j; ++i) (*L)(i, j) = 0.0;
+    for (int i = j + 1; i < N; ++i) {
+      double t = A(i, j);
+      for (int k = 0; k < j; ++k) t -= (*L)(i, k) * (*L)(j, k);
+      (*L)(i, j) = t * inv;
+    }
+  }
+  return true;
+}
+
 // NT scaling of (s~, z~): s~ = r~ L r~', z~ = Q~' L Q~. Returns false on failure.
 // With s~ = Ls Ls', z~ = Lz Lz' and the SVD Lz' Ls = U L V': r~ = Ls V L^-1/2,
 // Q~ = L^-1/2 U' Lz' (CVXOPT's update). The SVD is taken from the symmetric
@@ -135,6 +162,8 @@ bool NtScalingT(const Mat& S, const Mat& Z, BMat* rt, BMat* Qt, BVec* lam) {
     };
     if (!chol(S, &Ls) || !chol(Z, &Lz)) return false;
     if (NtScaling2(Ls, Lz, rt, Qt, lam)) return true;
+  } else if constexpr (Mat::RowsAtCompileTime != Eigen::Dynamic) {
+    if (!CholeskyLowerFixed(S, &Ls) || !CholeskyLowerFixed(Z, &Lz)) return false;
   } else {
     Eigen::LLT<Mat> ls(S), lz(Z);
     if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
@@ -185,13 +214,10 @@ void NtScalingTLanes(const Eigen::Matrix<double, N, N>* S, const Eigen::Matrix<d
   Mat Ls[L], Lz[L], P[L], PtP[L], V[L];
   Vec ev[L];
   for (int l = 0; l < L; ++l) {
-    Eigen::LLT<Mat> ls(S[l]), lz(Z[l]);
-    if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) {
+    if (!CholeskyLowerFixed(S[l], &Ls[l]) || !CholeskyLowerFixed(Z[l], &Lz[l])) {
       for (int i = 0; i < L; ++i) done[i] = false;  // (rare: all through NtScalingT)
       return;
     }
-    Ls[l] = ls.matrixL();
-    Lz[l] = lz.matrixL();
     P[l] = Lz[l].transpose() * Ls[l];
     PtP[l] = P[l].transpose() * P[l];
   }

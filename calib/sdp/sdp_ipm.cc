@@ -1621,6 +1621,10 @@ ConeSolution Ipm<BMat, BVec>::Run() {
     const double amax = StepLength(1.0 / o_.step_fraction);
     const double gamma = gamma_min + (o_.step_fraction - gamma_min) * std::min(1.0, amax);
     double alpha = std::min(1.0, gamma * amax);
+    if (o_.verbose) {
+      std::printf("    step: predictor %.4f sigma %.2e corrector max %.4f taken %.4f\n", alpha_a,
+                  sigma, amax, alpha);
+    }
     if (!(alpha > 1e-12)) {
       return finish(SdpStatus::kNumericalError, "step length too small", it);
     }
