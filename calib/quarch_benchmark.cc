@@ -82,6 +82,9 @@ std::string Num(double v) {
 struct Sample {
   bool ok = false, success = false, same = false, daq_success = false;
   double err3d = 0, err3d_vs_fit = 0, df = 0, dpp = 0, seconds = 0;
+  // RMS distance to the "same minimum" reference's cloud after the best
+  // similarity alignment (NaN when the method or the reference failed).
+  double err3d_vs_reference = std::numeric_limits<double>::quiet_NaN();
   std::map<std::string, double> stage_seconds;
 };
 
@@ -202,7 +205,8 @@ int Run(int argc, char** argv) {
                             std::abs(r.K(1, 1) / Kt(1, 1) - 1) < 0.2 &&
                             std::abs(r.K(0, 2) / Kt(0, 2) - 1) < 0.2 &&
                             std::abs(r.K(1, 2) / Kt(1, 2) - 1) < 0.2 && std::abs(r.K(0, 1)) < 20;
-            s.same = ref.success() && AlignedRms(X, Cloud(ref.metric_points)) < 1e-3;
+            if (ref.success()) s.err3d_vs_reference = AlignedRms(X, Cloud(ref.metric_points));
+            s.same = ref.success() && s.err3d_vs_reference < 1e-3;
             s.df = std::abs(r.K(0, 0) - scene.K(0, 0)) + std::abs(r.K(1, 1) - scene.K(1, 1));
             s.dpp = std::abs(r.K(0, 2) - scene.K(0, 2)) + std::abs(r.K(1, 2) - scene.K(1, 2));
           } else {
@@ -217,6 +221,7 @@ int Run(int argc, char** argv) {
                   << ", \"same_minimum\": " << (s.same ? "true" : "false")
                   << ", \"err3d\": " << (s.ok ? s.err3d : -1)
                   << ", \"err3d_vs_fit\": " << (s.ok ? s.err3d_vs_fit : -1)
+                  << ", \"err3d_vs_reference\": " << Num(s.err3d_vs_reference)
                   << ", \"final_cost\": " << Num(r.final_cost)
                   << ", \"reference_cost\": " << Num(ref.success() ? ref.final_cost : NAN)
                   << ", \"min_lmi_eigenvalue\": " << Num(r.min_lmi_eigenvalue_final)
