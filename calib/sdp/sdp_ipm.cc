@@ -888,7 +888,9 @@ bool Ipm<BMat, BVec>::FactorSchur() {
     const ConeBlock& b = *st.blk;
     const int nv = static_cast<int>(b.vars.size());
     // <At_i, At_j> into M's lower triangle (variables b.vars[i], b.vars[j]).
-    auto add = [&](int i, int j, double v) {
+    // (Forced inline: GCC otherwise calls it, ~1.5 % of the DAQ margin
+    // problem's instructions for one add.)
+    auto add = [&](int i, int j, double v) __attribute__((always_inline)) {
       const int a = b.vars[i], c = b.vars[j];
       if (a >= c) {
         M_(a, c) += v;
@@ -957,9 +959,9 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   // residual from stagnating on badly conditioned problems. (With the former
   // ratio 1e-4, cond(M) < ~1e8, ~40 % of the DAQ margin problem's iterations
   // took the QR path, ~11 % of its instructions with the stacking and the
-  // refinement's products with A~. At 1e-7 none did,
-  // on 500 seeded instances each of the DAQ margin, QUARCH (19) at 8 and 32
-  // views and the LM step (22) at 4 and 8 views: no status changed, the
+  // refinement's products with A~. At 1e-7 none did, on 500 seeded instances
+  // each of the DAQ margin, QUARCH (19) at 8 and 32 views and the LM step
+  // (22) at 4 and 8 views: no status changed, the
   // iterations changed by -4 .. +1 in total per class, the objectives by at
   // most 2e-8 relative and the final residuals not at all; 1e-8 and no QR
   // path at all gave the same there, and every SDP test passes with either.)
