@@ -26,7 +26,10 @@
 // lambda), mu=V (constrained LM mu), lmdamp / paperdamp (constrained LM
 // damping kLevenbergMarquardt / kPaper with its deviations), skipsdp (no SDP
 // for feasible LM steps), centre / noscale / perlmi (SDP (19)
-// camera or LMI scaling), pixel (no image-coordinate normalisation).
+// camera or LMI scaling), pixel (no image-coordinate normalisation), span=K
+// (the orientation prior on every pair of views at most K apart, each under
+// 120 degrees, instead of consecutive pairs only: the protocol's consecutive
+// rotations of at most 60 degrees put every pair two apart under 120).
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdio>
@@ -93,8 +96,10 @@ std::string DescribeK(const SelfCalibrationResult& r) {
   return buf;
 }
 
-bool MakeVariant(const std::string& name, SelfCalibrationOptions* o) {
+// *span: the variant's span=K (1 without it: consecutive pairs, the default).
+bool MakeVariant(const std::string& name, SelfCalibrationOptions* o, int* span) {
   *o = SelfCalibrationOptions();
+  *span = 1;
   std::vector<std::string> parts;
   std::stringstream ss(name);
   std::string item;
@@ -126,6 +131,9 @@ bool MakeVariant(const std::string& name, SelfCalibrationOptions* o) {
       o->constrained_lm.skip_sdp_for_feasible_steps = true;
     } else if (m.rfind("mu=", 0) == 0) {
       o->constrained_lm.mu = std::stod(m.substr(3));
+    } else if (m.rfind("span=", 0) == 0) {
+      *span = std::stoi(m.substr(5));
+      if (*span < 1) return false;
     } else {
       return false;
     }
@@ -237,9 +245,15 @@ int Run(int argc, char** argv) {
                   ref.success() ? ConsecutiveA(Pc, ref.plane_at_infinity).c_str() : "");
     for (size_t v = 0; v < variants.size(); ++v) {
       SelfCalibrationOptions o;
-      if (!MakeVariant(variants[v], &o)) {
+      int span = 1;
+      if (!MakeVariant(variants[v], &o, &span)) {
         std::fprintf(stderr, "unknown variant %s\n", variants[v].c_str());
         return 1;
+      }
+      if (span > 1) {
+        const int nv = static_cast<int>(inst.rec.views.size());
+        for (int i = 0; i < nv; ++i)
+          for (int j = i + 1; j < nv && j - i <= span; ++j) o.orientation_pairs.push_back({i, j, false});
       }
       const SelfCalibrationResult r = SelfCalibrate(inst.rec, o);
       const bool same = r.success() && ref.success() &&
