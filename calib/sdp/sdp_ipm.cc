@@ -961,10 +961,10 @@ bool Ipm<BMat, BVec>::FactorSchur() {
   // took the QR path, ~11 % of its instructions with the stacking and the
   // refinement's products with A~. At 1e-7 none did, on 500 seeded instances
   // each of the DAQ margin, QUARCH (19) at 8 and 32 views and the LM step
-  // (22) at 4 and 8 views: no status changed, the
-  // iterations changed by -4 .. +1 in total per class, the objectives by at
-  // most 2e-8 relative and the final residuals not at all; 1e-8 and no QR
-  // path at all gave the same there, and every SDP test passes with either.)
+  // (22) at 4 and 8 views: no status changed, the iterations changed by
+  // -4 .. +1 in total per class, the objectives by at most 2e-8 relative and
+  // the final residuals not at all; 1e-8 and no QR path at all gave the same
+  // there, and every SDP test passes with either.)
   const double reg = 1e-14 * std::max(1.0, M_.diagonal().maxCoeff());
   constexpr double kCholeskyMinDiagonalRatio = 1e-7;
   use_qr_ = false;
