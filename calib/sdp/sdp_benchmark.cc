@@ -52,12 +52,24 @@
 //                           [--reference sdpa|dsdp|both] [--sdpa_epsilon E]
 //                           [--dsdp_epsilon E] [--ours_only] [--repeat R]
 //                           [--scaling_passes P] [--views 4,8,16,32,64]
+//                           [--export_json PATH]
 // (default N = 40 per row, R = 3.) Each solver solves each instance R times
 // in a row and its time for the instance is the median of those R (every
 // solver alike: a single cold solve right after another solver ran measures
 // mostly cache misses, ~2x on our side for the 4-view problems). The table
 // shows medians over the instances. --ours_only skips the references
-// (profiling).
+// (profiling). --export_json PATH also writes every instance (its linear
+// model: LinearizeLogDet's for QUARCH (19)) with our status, iterations,
+// objective and CPU time, for solvers that are not linked in:
+// scripts/sdp_clarabel_check.py solves them with Clarabel. Format: {"format":
+// "quarch.sdp_instances", "version": 1, "instances": [{"class", "views",
+// "instance", "num_vars", "c", "c0" (minimise c'x + c0), "lmis": [{"size",
+// "upper": one row [constant, coefficients...] per entry (i, j), i <= j,
+// column by column}], "inequalities" (rows a'x + b >= 0 as [b, a...]),
+// "equalities" (= 0, same rows), "objective_map" ("identity", or "log2det":
+// our objective is 2 log(-v) of the linear model's v), "objective_scale"
+// (the floor of the relative objective difference), "ours": {"status",
+// "iterations", "objective", "cpu_ms"}}]}.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -112,6 +124,51 @@ struct Row {
   std::vector<RefRow> refs;  // parallel to the references run
 };
 
+// One affine expression as [constant, coefficients of x_0 .. x_{n-1}].
+void WriteExpr(std::FILE* f, const AffineExpr& e, int n) {
+  std::fprintf(f, "[%.17g", e.constant());
+  for (int v = 0; v < n; ++v) std::fprintf(f, ",%.17g", e.coeff(v));
+  std::fprintf(f, "]");
+}
+
+// One instance of --export_json (the format is in the header comment).
+void WriteInstanceJson(std::FILE* f, bool first, const std::string& cls, int views, int t,
+                       const SdpModel& lin, const char* objective_map, double objective_scale,
+                       const SdpResult& ours, double ours_cpu_ms) {
+  const int n = lin.num_vars();
+  std::fprintf(f, "%s\n{\"class\": \"%s\", \"views\": %d, \"instance\": %d, \"num_vars\": %d, \"c\": [",
+               first ? "" : ",", cls.c_str(), views, t, n);
+  const Eigen::VectorXd c = lin.objective_coeffs();
+  for (int v = 0; v < n; ++v) std::fprintf(f, "%s%.17g", v ? "," : "", c(v));
+  std::fprintf(f, "], \"c0\": %.17g, \"lmis\": [", lin.objective_constant());
+  for (int k = 0; k < lin.num_lmis(); ++k) {
+    const AffineMatrix& L = lin.lmi(k);
+    std::fprintf(f, "%s{\"size\": %d, \"upper\": [", k ? ", " : "", L.rows());
+    for (int j = 0, e = 0; j < L.rows(); ++j) {
+      for (int i = 0; i <= j; ++i, ++e) {
+        if (e > 0) std::fprintf(f, ",");
+        WriteExpr(f, L(i, j), n);
+      }
+    }
+    std::fprintf(f, "]}");
+  }
+  std::fprintf(f, "], \"inequalities\": [");
+  for (int l = 0; l < lin.num_inequalities(); ++l) {
+    if (l > 0) std::fprintf(f, ",");
+    WriteExpr(f, lin.inequality(l), n);
+  }
+  std::fprintf(f, "], \"equalities\": [");
+  for (int j = 0; j < lin.num_equalities(); ++j) {
+    if (j > 0) std::fprintf(f, ",");
+    WriteExpr(f, lin.equality(j), n);
+  }
+  std::fprintf(f,
+               "], \"objective_map\": \"%s\", \"objective_scale\": %.17g, \"ours\": {\"status\": "
+               "\"%s\", \"iterations\": %d, \"objective\": %.17g, \"cpu_ms\": %.6g}}",
+               objective_map, objective_scale, SdpStatusToString(ours.status), ours.iterations,
+               ours.objective, ours_cpu_ms);
+}
+
 int Main(int argc, char** argv) {
   int instances = 40;
   int repeat = 3;
@@ -129,6 +186,7 @@ int Main(int argc, char** argv) {
   std::string reference = "sdpa";
 #endif
   sdp_test::ReferenceOptions sdpa_options, dsdp_options;
+  std::string export_path;  // --export_json
   for (int i = 1; i < argc; ++i) {
     const bool has_value = i + 1 < argc;
     if (std::strcmp(argv[i], "--instances") == 0 && has_value) {
@@ -157,6 +215,8 @@ int Main(int argc, char** argv) {
         view_list.push_back(static_cast<int>(v));
         p = *end == ',' ? end + 1 : end;
       }
+    } else if (std::strcmp(argv[i], "--export_json") == 0 && has_value) {
+      export_path = argv[++i];
     } else if (std::strcmp(argv[i], "--ours_only") == 0) {
       ours_only = true;
     } else {
@@ -193,6 +253,16 @@ int Main(int argc, char** argv) {
     return 1;
 #endif
   }
+  std::FILE* export_file = nullptr;
+  bool export_first = true;
+  if (!export_path.empty()) {
+    export_file = std::fopen(export_path.c_str(), "w");
+    if (export_file == nullptr) {
+      std::fprintf(stderr, "cannot write %s\n", export_path.c_str());
+      return 1;
+    }
+    std::fprintf(export_file, "{\"format\": \"quarch.sdp_instances\", \"version\": 1, \"instances\": [");
+  }
   auto wanted = [&](const std::string& cls) {
     return ("," + classes + ",").find("," + cls + ",") != std::string::npos;
   };
@@ -227,6 +297,12 @@ int Main(int argc, char** argv) {
       row.ours_cpu_ms.push_back(cpu_ours);
       row.ours_iters.push_back(ours.iterations);
       if (ours.usable()) ++row.ours_ok;
+      if (export_file != nullptr) {
+        WriteInstanceJson(export_file, export_first, cls, views, t, lin,
+                          model.has_log_det() ? "log2det" : "identity", scale_of(model), ours,
+                          cpu_ours);
+        export_first = false;
+      }
       for (size_t k = 0; k < refs.size(); ++k) {
         RefRow& rr = row.refs[k];
         sdp_test::ReferenceResult ref;
@@ -363,6 +439,13 @@ int Main(int argc, char** argv) {
   }
   json += "]}";
   std::printf("%s\n", json.c_str());
+  if (export_file != nullptr) {
+    std::fprintf(export_file, "\n]}\n");
+    if (std::fclose(export_file) != 0) {
+      std::fprintf(stderr, "cannot write %s\n", export_path.c_str());
+      return 1;
+    }
+  }
   return 0;
 }
 
