@@ -124,10 +124,24 @@ struct Row {
   std::vector<RefRow> refs;  // parallel to the references run
 };
 
+// A double for JSON: round-trip precision, null if not finite (JSON has no
+// inf or nan).
+void WriteNumber(std::FILE* f, double v) {
+  if (std::isfinite(v)) {
+    std::fprintf(f, "%.17g", v);
+  } else {
+    std::fprintf(f, "null");
+  }
+}
+
 // One affine expression as [constant, coefficients of x_0 .. x_{n-1}].
 void WriteExpr(std::FILE* f, const AffineExpr& e, int n) {
-  std::fprintf(f, "[%.17g", e.constant());
-  for (int v = 0; v < n; ++v) std::fprintf(f, ",%.17g", e.coeff(v));
+  std::fprintf(f, "[");
+  WriteNumber(f, e.constant());
+  for (int v = 0; v < n; ++v) {
+    std::fprintf(f, ",");
+    WriteNumber(f, e.coeff(v));
+  }
   std::fprintf(f, "]");
 }
 
@@ -136,11 +150,17 @@ void WriteInstanceJson(std::FILE* f, bool first, const std::string& cls, int vie
                        const SdpModel& lin, const char* objective_map, double objective_scale,
                        const SdpResult& ours, double ours_cpu_ms) {
   const int n = lin.num_vars();
-  std::fprintf(f, "%s\n{\"class\": \"%s\", \"views\": %d, \"instance\": %d, \"num_vars\": %d, \"c\": [",
-               first ? "" : ",", cls.c_str(), views, t, n);
+  std::fprintf(f, "%s\n{\"class\": \"%s\", \"views\": %d, \"instance\": %d, ",
+               first ? "" : ",", cls.c_str(), views, t);
+  std::fprintf(f, "\"num_vars\": %d, \"c\": [", n);
   const Eigen::VectorXd c = lin.objective_coeffs();
-  for (int v = 0; v < n; ++v) std::fprintf(f, "%s%.17g", v ? "," : "", c(v));
-  std::fprintf(f, "], \"c0\": %.17g, \"lmis\": [", lin.objective_constant());
+  for (int v = 0; v < n; ++v) {
+    if (v > 0) std::fprintf(f, ",");
+    WriteNumber(f, c(v));
+  }
+  std::fprintf(f, "], \"c0\": ");
+  WriteNumber(f, lin.objective_constant());
+  std::fprintf(f, ", \"lmis\": [");
   for (int k = 0; k < lin.num_lmis(); ++k) {
     const AffineMatrix& L = lin.lmi(k);
     std::fprintf(f, "%s{\"size\": %d, \"upper\": [", k ? ", " : "", L.rows());
@@ -162,11 +182,12 @@ void WriteInstanceJson(std::FILE* f, bool first, const std::string& cls, int vie
     if (j > 0) std::fprintf(f, ",");
     WriteExpr(f, lin.equality(j), n);
   }
-  std::fprintf(f,
-               "], \"objective_map\": \"%s\", \"objective_scale\": %.17g, \"ours\": {\"status\": "
-               "\"%s\", \"iterations\": %d, \"objective\": %.17g, \"cpu_ms\": %.6g}}",
-               objective_map, objective_scale, SdpStatusToString(ours.status), ours.iterations,
-               ours.objective, ours_cpu_ms);
+  std::fprintf(f, "], \"objective_map\": \"%s\", \"objective_scale\": ", objective_map);
+  WriteNumber(f, objective_scale);
+  std::fprintf(f, ", \"ours\": {\"status\": \"%s\", \"iterations\": %d, \"objective\": ",
+               SdpStatusToString(ours.status), ours.iterations);
+  WriteNumber(f, ours.objective);
+  std::fprintf(f, ", \"cpu_ms\": %.6g}}", ours_cpu_ms);
 }
 
 int Main(int argc, char** argv) {
@@ -261,7 +282,8 @@ int Main(int argc, char** argv) {
       std::fprintf(stderr, "cannot write %s\n", export_path.c_str());
       return 1;
     }
-    std::fprintf(export_file, "{\"format\": \"quarch.sdp_instances\", \"version\": 1, \"instances\": [");
+    std::fprintf(export_file,
+                 "{\"format\": \"quarch.sdp_instances\", \"version\": 1, \"instances\": [");
   }
   auto wanted = [&](const std::string& cls) {
     return ("," + classes + ",").find("," + cls + ",") != std::string::npos;

@@ -252,8 +252,11 @@ int Run(int argc, char** argv) {
       }
       if (span > 1) {
         const int nv = static_cast<int>(inst.rec.views.size());
-        for (int i = 0; i < nv; ++i)
-          for (int j = i + 1; j < nv && j - i <= span; ++j) o.orientation_pairs.push_back({i, j, false});
+        for (int i = 0; i < nv; ++i) {
+          for (int j = i + 1; j < nv && j - i <= span; ++j) {
+            o.orientation_pairs.push_back({i, j, false});
+          }
+        }
       }
       const SelfCalibrationResult r = SelfCalibrate(inst.rec, o);
       const bool same = r.success() && ref.success() &&
