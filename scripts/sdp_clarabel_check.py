@@ -165,8 +165,8 @@ def main():
         key = f"{cls}_{views}"
         ratio = float(np.median(ratios))
         print(f"{cls:9s} {views:5d} {len(insts):4d} {agree:3d}/{len(insts):<3d} "
-              f"{np.mean(it_o):6.2f} {np.mean(it_c):7.2f} {max_rel:10.2e} {np.median(t_o):8.3f} {np.median(t_c):8.3f} "
-              f"{ratio:6.1f}")
+              f"{np.mean(it_o):6.2f} {np.mean(it_c):7.2f} {max_rel:10.2e} "
+              f"{np.median(t_o):8.3f} {np.median(t_c):8.3f} {ratio:6.1f}")
         summary["mean_iterations_ours"][key] = round(float(np.mean(it_o)), 2)
         summary["mean_iterations_clarabel"][key] = round(float(np.mean(it_c)), 2)
         summary["median_clarabel_over_ours"][key] = round(ratio, 2)

@@ -35,8 +35,10 @@
 #include <cstdio>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "calib/quarch_lmi.h"
 #include "calib/self_calibration.h"
 #include "projective/normalization.h"
 #include "tests/bench/bench_util.h"
@@ -252,11 +254,11 @@ int Run(int argc, char** argv) {
       }
       if (span > 1) {
         const int nv = static_cast<int>(inst.rec.views.size());
+        std::vector<std::pair<int, int>> pairs;
         for (int i = 0; i < nv; ++i) {
-          for (int j = i + 1; j < nv && j - i <= span; ++j) {
-            o.orientation_pairs.push_back({i, j, false});
-          }
+          for (int j = i + 1; j < nv && j - i <= span; ++j) pairs.emplace_back(i, j);
         }
+        o.orientation_pairs = PairsUnder120(pairs);
       }
       const SelfCalibrationResult r = SelfCalibrate(inst.rec, o);
       const bool same = r.success() && ref.success() &&
