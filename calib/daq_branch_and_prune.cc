@@ -279,6 +279,11 @@ class BranchAndPrune {
     AddBoxBounds(box, &m);
     const FeasibilityResult f = IsStrictlyFeasible(m);
     ++result_->feasibility_problems;
+    if (f.status == FeasibilityStatus::kNotStrictlyFeasible) ++result_->feasibility_not_feasible;
+    if (f.status == FeasibilityStatus::kUndetermined) ++result_->feasibility_undetermined;
+    if (f.sdp.iterations >= FeasibilityOptions().sdp.max_iterations) {
+      ++result_->feasibility_iteration_limit;  // whatever status the SDP then reported
+    }
     result_->sdp_iterations += f.sdp.iterations;
     result_->feasibility_seconds += timer.ElapsedSeconds();
     out->margin = f.margin;

@@ -210,6 +210,14 @@ struct DaqBranchAndPruneResult {
   // child, so the child's maximum is in the parent's bracket (no SDP).
   int gev_reused = 0;
   int feasibility_problems = 0;
+  // Of which: answered not strictly feasible (the box is discarded only when
+  // its margin is also below -prune_margin) and undetermined (kept), and the
+  // margin problems whose SDP ran to its iteration limit, whatever status it
+  // then reported (e.g. a margin only approached as the DAQ entries grow
+  // without bound).
+  int feasibility_not_feasible = 0;
+  int feasibility_undetermined = 0;
+  int feasibility_iteration_limit = 0;
   // Witnesses refined (see refine_every_witness), and of those, how many the
   // refinement took to or beyond the bounds (within min_box_width of a face
   // of the initial box): the result is one of the others when there are

@@ -235,7 +235,13 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                            daq.boxes_evaluated, " boxes (", daq.boxes_discarded, " discarded), ",
                            daq.gev_problems, " GEV (", daq.gev_reused, " more taken from the "
                            "parent box) and ", daq.feasibility_problems,
-                           " feasibility problems, cost (14) ", daq.search_cost, " -> ", daq.cost);
+                           " feasibility problems (", daq.feasibility_not_feasible,
+                           " not strictly feasible, ", daq.feasibility_undetermined,
+                           " undetermined, ", daq.feasibility_iteration_limit,
+                           " at the SDP iteration limit; ", daq.sdp_iterations, " SDP iterations; ",
+                           daq.gev_seconds, " s GEV, ", daq.feasibility_seconds, " s feasibility, ",
+                           daq.refine_seconds, " s refinement), cost (14) ", daq.search_cost,
+                           " -> ", daq.cost);
     result.stages.push_back({"daq_branch_and_prune", timer.ElapsedSeconds(), plane_message});
     if (!daq.usable()) {
       return finish(daq.status == DaqBranchAndPruneStatus::kNoFeasibleBox
