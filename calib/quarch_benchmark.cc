@@ -17,7 +17,8 @@
 // quarch_benchmark --views 4,5,6 --noise 0,1,2 --trials 50
 //   --methods quarc_m,quarch_m,quarch_star_m,quarch_multistart --seed 1
 //   (also daq_branch_and_prune, daq_branch_and_prune_chirality)
-//   [--json PATH] [--samples PATH]   (samples: one row per trial and method)
+//   [--json PATH] [--samples PATH]   (samples: one row per trial and method,
+//   with each stage's name, seconds and message)
 //   [--translation_perturbation R] (generator's, default 0.1)
 //   [--transform_magnitude M] (random projective transform, default 0.5)
 //   [--daq_min_box_width W] (the DAQ search's resolution, default the
@@ -37,6 +38,8 @@
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "calib/self_calibration.h"
 #include "calib/util/timer.h"
@@ -77,6 +80,11 @@ std::string Num(double v) {
   o.precision(10);
   o << v;
   return o.str();
+}
+
+// A JSON string literal (nlohmann's escaping; invalid UTF-8 replaced).
+std::string JsonString(const std::string& text) {
+  return nlohmann::json(text).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 struct Sample {
@@ -229,7 +237,13 @@ int Run(int argc, char** argv) {
                   << Num(ref.success() ? ref.min_lmi_eigenvalue_final : NAN)
                   << ", \"diac_null_space_ratio\": " << Num(r.diac_null_space_ratio)
                   << ", \"status\": \"" << SelfCalibrationStatusToString(r.status) << "\""
-                  << ", \"time_s\": " << s.seconds << "}";
+                  << ", \"time_s\": " << s.seconds << ", \"stages\": [";
+          for (size_t k = 0; k < r.stages.size(); ++k) {
+            samples << (k > 0 ? ", " : "") << "{\"name\": " << JsonString(r.stages[k].name)
+                    << ", \"seconds\": " << Num(r.stages[k].seconds)
+                    << ", \"message\": " << JsonString(r.stages[k].message) << "}";
+          }
+          samples << "]}";
         }
       }
       for (size_t m = 0; m < ms.size(); ++m) {
