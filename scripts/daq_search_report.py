@@ -7,8 +7,8 @@ and noise, how the search's feasibility problems ended: not strictly feasible, s
 feasible, undetermined (the box is kept: the margin problem's SDP stopped short of its
 stopping rule and no witness was found), and how many of the SDPs ran to their iteration
 limit; the SDP iterations per search (GEV and feasibility problems); and the shares of the
-search's time spent in the feasibility problems and in the GEV problems. Issue 3 asks that these questions be answered reliably, since the search
-prunes on them.
+search's time spent in the feasibility problems and in the GEV problems. Issue 3 asks that
+these questions be answered reliably, since the search prunes on them.
 
     build/bin/quarch_benchmark --protocol daq --views 5,8 --noise 0,1 --trials 10 \\
         --methods daq_branch_and_prune,daq_branch_and_prune_chirality --seed 1 \\
