@@ -70,7 +70,17 @@
 // every box discarded and the best refined witness returned, but with the
 // chirality LMIs it then finds no feasible box at all on some noisy
 // instances (the DAQ paper's protocol, 5 views, 0.5 px: 2 of 6 traced), and
-// it was 2-4x slower; not adopted.
+// it was 2-4x slower; not adopted. Measured since (session 30,
+// scripts/daq_search_report.py, DAQ protocol, 5 and 8 views, 1-2 px): 51-56 %
+// of the feasibility tests end undetermined without the chirality LMIs, and
+// 93-96 % with them, where most of their SDPs run to the iteration limit
+// (tau and kappa -> 0: the margin is only approached as n and s grow).
+// With the chirality LMIs the search's success rests on those boxes being
+// kept and on the witnesses of those diverging runs' late iterates (best at
+// iteration ~60): pruning the reduced-accuracy answers took its same-minimum
+// rate from 0.9-1.0 to 0.6-0.8, and stopping their SDPs after 10 iterations
+// without progress, which returns earlier iterates, to 0.0-0.3 (README,
+// Benchmarks).
 //   - Boxes narrower than min_box_width are not split (the paper stops
 //     "when the bounds on omega are tight enough"). With noisy cameras no
 //     refined cost reaches the tolerance, and the exhaustive search to that
