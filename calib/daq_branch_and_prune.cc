@@ -471,6 +471,44 @@ bool DaqFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P, Eig
     }
     (*P)[i] *= std::sqrt(3.0) / s;
   }
+  // Conditioning: every H [I 0; v' alpha] (alpha != 0) also has P_1 H =
+  // [I | 0], and the search's problems are the same in it (omega is
+  // unchanged, n and s are mapped linearly, and LMIs (10), (11), (13) and
+  // Omega >= 0 are invariant under the congruence), but their conditioning
+  // is not. [P_1^+ | C_1] alone depends on the input's projective frame:
+  // after a projective bundle adjustment (the DAQ paper's protocol, 1 px)
+  // the true DAQ there had n ~ 1e5 and s ~ 3e10, the cameras' left blocks
+  // H_i were nearly the rank-1 q_i n' / s, and most chirality feasibility
+  // SDPs ran to the iteration limit at reduced accuracy, some with the
+  // wrong sign of the margin. So v is the plane (v, 1) whose homographies
+  // H_i + q_i v' have the least sum of squared norms (a linear least
+  // squares: v = -sum_i H_i' q_i / sum_i |q_i|^2 over views 2..n), and
+  // alpha makes the last column's mean squared entry that of the left
+  // block. (No q_i, i.e. every centre at C_1: the frame is kept.)
+  Eigen::Vector3d hq = Eigen::Vector3d::Zero();
+  double qq = 0.0;
+  for (int i = 1; i < n; ++i) {
+    hq += (*P)[i].leftCols<3>().transpose() * (*P)[i].col(3);
+    qq += (*P)[i].col(3).squaredNorm();
+  }
+  if (qq > 0.0 && std::isfinite(qq)) {
+    const Eigen::Vector3d v = -hq / qq;
+    double hh = 0.0;
+    for (int i = 1; i < n; ++i) {
+      hh += ((*P)[i].leftCols<3>() + (*P)[i].col(3) * v.transpose()).squaredNorm();
+    }
+    const double alpha = std::sqrt(hh / (3.0 * qq));
+    if (v.allFinite() && alpha > 0.0 && std::isfinite(alpha)) {
+      Eigen::Matrix4d C = Eigen::Matrix4d::Identity();
+      C.block<1, 3>(3, 0) = v.transpose();
+      C(3, 3) = alpha;
+      *H = *H * C;
+      for (int i = 1; i < n; ++i) {
+        (*P)[i] = (*P)[i] * C;
+        (*P)[i] *= std::sqrt(3.0) / (*P)[i].norm();
+      }
+    }
+  }
   return true;
 }
 

@@ -256,10 +256,13 @@ DaqBranchAndPruneResult RefineDaqFrom(const std::vector<Matrix34d>& P,
                                       const Eigen::Vector4d& plane,
                                       const Eigen::Matrix3d& omega_first_view);
 
-// The frame of the search: P_1 H = [I | 0] with H = [P_1^+ | C_1] (the
-// DAQ there is H^-1 Omega H^-T), the other cameras P_i H scaled to the
-// Frobenius norm of [I | 0]. False (with a message) if P_1 is rank-deficient
-// or a camera is zero or not finite.
+// The frame of the search: P_1 H = [I | 0] with H = [P_1^+ | C_1] [I 0; v' alpha]
+// (the DAQ there is H^-1 Omega H^-T), the other cameras P_i H scaled to the
+// Frobenius norm of [I | 0]; v and alpha condition the frame whatever the
+// input's projective frame (see DaqFrame's comment in the .cc): the plane
+// (v, 1) of least-norm homographies, the last column balanced against the
+// left blocks. False (with a message) if P_1 is rank-deficient or a camera
+// is zero or not finite.
 bool DaqFrame(const std::vector<Matrix34d>& P_in, std::vector<Matrix34d>* P, Eigen::Matrix4d* H,
               std::string* message = nullptr);
 

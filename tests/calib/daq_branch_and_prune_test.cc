@@ -305,6 +305,69 @@ TEST(DaqBranchAndPrune, InitialBoxHoldsEveryDiacWithinTheBounds) {
   EXPECT_FALSE(bad.Check());
 }
 
+// The input's projective frame, as a projective bundle adjustment can leave
+// it: the cameras times a random transform and diag(1, 1, 1, 1e-4), i.e. the
+// scene's points at coordinates ~1e4 (the plane at infinity nearly through
+// the first camera's centre in a frame [P_1^+ | C_1]); the DAQ accordingly.
+NormalisedInstance InIllConditionedFrame(NormalisedInstance inst, int seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  for (int r = 0; r < 4; ++r) {
+    for (int c = 0; c < 4; ++c) T(r, c) += 0.3 * n01(rng);
+  }
+  T = T * Eigen::Vector4d(1, 1, 1, 1e-4).asDiagonal();
+  for (Matrix34d& Pi : inst.P) Pi = Pi * T;
+  const Eigen::Matrix4d Ti = T.inverse();
+  inst.daq = Ti * inst.daq * Ti.transpose();
+  return inst;
+}
+
+// The search's frame is not invariant to the input's frame (P_1^+ and the
+// per-camera scaling depend on it), but the search's answer is: from the
+// ill-conditioned frame it recovers the same K, noise-free, with and without
+// the chirality LMIs.
+TEST(DaqBranchAndPrune, TheSearchRecoversKFromAnIllConditionedInputFrame) {
+  for (bool chirality : {true, false}) {
+    for (int seed = 1; seed <= 2; ++seed) {
+      const NormalisedInstance inst = InIllConditionedFrame(MakeInstance(5, 600 + seed), seed);
+      DaqBranchAndPruneOptions o;
+      o.use_chirality = chirality;
+      const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P, o);
+      ASSERT_TRUE(r.usable()) << DaqBranchAndPruneStatusToString(r.status) << ": " << r.message;
+      ASSERT_TRUE(r.has_K);
+      EXPECT_LT((r.K - inst.K).norm() / inst.K.norm(), 1e-6)
+          << "seed " << seed << " chirality " << chirality << "\n" << r.K;
+      EXPECT_LT(r.cost, 1e-9);
+    }
+  }
+}
+
+// In that ill-conditioned input frame the true DAQ in the search's frame is
+// O(1) (with [P_1^+ | C_1] alone its n and s grow to ~1e4 and ~1e8), and
+// the pruning test of a box around the truth is decided: strictly feasible,
+// with and without the chirality LMIs.
+TEST(DaqBranchAndPrune, AnIllConditionedInputFrameIsConditioned) {
+  for (int seed = 1; seed <= 4; ++seed) {
+    const FrameTruth t = TruthInFrame(InIllConditionedFrame(MakeInstance(5, 700 + seed), seed));
+    EXPECT_LT(t.daq.cwiseAbs().maxCoeff(), 10.0) << t.daq;
+    const Eigen::Matrix3d w = t.daq.topLeftCorner<3, 3>();
+    DiacBox box;
+    box.lo << w(0, 0), w(0, 1), w(0, 2), w(1, 1), w(1, 2);
+    box.hi = box.lo;
+    box.lo.array() -= 0.02;
+    box.hi.array() += 0.02;
+    for (bool chirality : {true, false}) {
+      DaqBranchAndPruneOptions o;
+      o.use_chirality = chirality;
+      const DaqBoxTest r = TestDaqBox(t.P, box, o);
+      EXPECT_TRUE(r.alive) << "seed " << seed << " chirality " << chirality;
+      EXPECT_EQ(r.feasibility, "strictly feasible")
+          << "seed " << seed << " chirality " << chirality << ": " << r.sdp_status;
+    }
+  }
+}
+
 TEST(DaqBranchAndPrune, FewerThanThreeViewsIsInvalidInput) {
   const NormalisedInstance inst = MakeInstance(4, 7);
   const std::vector<Matrix34d> two(inst.P.begin(), inst.P.begin() + 2);
