@@ -23,6 +23,8 @@
 //   [--transform_magnitude M] (random projective transform, default 0.5)
 //   [--daq_min_box_width W] (the DAQ search's resolution, default the
 //   library's)
+//   [--daq_prune_margin M] (the DAQ search discards a box whose normalised
+//   feasibility margin is below -M; default the library's)
 //   [--protocol quarch|daq] (daq: the DAQ paper's scenes, UseDaqPaperProtocol;
 //   the JSON's daq_success_rate is that paper's criterion, focal lengths and
 //   principal point within 20 % and |skew| < 20 px, for every protocol)
@@ -108,6 +110,7 @@ int Run(int argc, char** argv) {
   std::string json_path, samples_path;
   bool daq_protocol = false;
   double daq_min_box_width = DaqBranchAndPruneOptions().min_box_width;
+  double daq_prune_margin = DaqBranchAndPruneOptions().prune_margin;
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") {
@@ -138,6 +141,8 @@ int Run(int argc, char** argv) {
       samples_path = v;
     } else if (k == "--daq_min_box_width") {
       daq_min_box_width = std::stod(v);
+    } else if (k == "--daq_prune_margin") {
+      daq_prune_margin = std::stod(v);
     } else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -156,6 +161,7 @@ int Run(int argc, char** argv) {
     }
     if (chirality) o.daq_branch_and_prune.use_chirality = true;
     o.daq_branch_and_prune.min_box_width = daq_min_box_width;
+    o.daq_branch_and_prune.prune_margin = daq_prune_margin;
     ms.push_back(o);
   }
   const bool any_daq = std::any_of(ms.begin(), ms.end(), [](const SelfCalibrationOptions& o) {
