@@ -62,25 +62,23 @@
 //     an undetermined test keeps the box, so no box holding a solution is
 //     lost to the solver's accuracy.
 //
-// Left (measured, not yet resolved): with noisy cameras the LMIs of small
-// boxes around the true DIAC are infeasible by normalised margins ~1e-2,
-// and many of those margin problems end at reduced accuracy, so the boxes
-// are kept as undetermined. Pruning them too (the witness's margin and the
-// dual bound both below -1e-4) makes the search end as the paper's does,
-// every box discarded and the best refined witness returned, but with the
-// chirality LMIs it then finds no feasible box at all on some noisy
-// instances (the DAQ paper's protocol, 5 views, 0.5 px: 2 of 6 traced), and
-// it was 2-4x slower; not adopted. Measured since (session 30,
-// scripts/daq_search_report.py, DAQ protocol, 5 and 8 views, 1-2 px): 51-56 %
-// of the feasibility tests end undetermined without the chirality LMIs, and
-// 93-96 % with them, where most of their SDPs run to the iteration limit
-// (tau and kappa -> 0: the margin is only approached as n and s grow).
-// With the chirality LMIs the search's success rests on those boxes being
-// kept and on the witnesses of those diverging runs' late iterates (best at
-// iteration ~60): pruning the reduced-accuracy answers took its same-minimum
-// rate from 0.9-1.0 to 0.6-0.8, and stopping their SDPs after 10 iterations
-// without progress, which returns earlier iterates, to 0.0-0.3 (README,
-// Benchmarks).
+// Measured (session 31, README, Benchmarks: scripts/daq_search_report.py,
+// the DAQ paper's protocol, 5 and 8 views, 0 / 1 / 2 px, 10 trials): in the
+// conditioned frame (DaqFrame) 0-3 % of the feasibility tests end
+// undetermined, with and without the chirality LMIs, and none of their SDPs
+// at the iteration limit. Before it (the frame [P_1^+ | C_1] alone, session
+// 30) 51-56 % ended undetermined without the chirality LMIs and 93-96 % with
+// them, 32-74 % of those SDPs at the iteration limit: the true DAQ's n and s
+// there were ~1e5 and ~3e10, and the search's success rested on keeping
+// those boxes and on the witnesses of diverging runs. With noisy cameras
+// the LMIs of small boxes around the true DIAC are infeasible (no DAQ of
+// rank 3 fits them exactly), so the search now mostly ends as the paper's
+// does, every box discarded and the best refined witness returned
+// (kExhausted). Left: at 4 views and low noise that takes longer than the
+// resolution stop did (0.5 px: median 1.7 s against 0.22 s; 20 trials, the
+// DAQ paper's protocol, seed 2); a prune margin of 1e-2, which keeps boxes
+// near the truth alive, took it to 0.28 s but made 2 px slower (0.65 s
+// against 0.24 s) and lost a trial's minimum there, so the default stays.
 //   - Boxes narrower than min_box_width are not split (the paper stops
 //     "when the bounds on omega are tight enough"). With noisy cameras no
 //     refined cost reaches the tolerance, and the exhaustive search to that
