@@ -277,11 +277,12 @@ class BranchAndPrune {
       for (const AffineMatrix& c : chirality_) m.AddLmi(c);
     }
     AddBoxBounds(box, &m);
-    const FeasibilityResult f = IsStrictlyFeasible(m);
+    const FeasibilityOptions feasibility_options;  // the solver's defaults
+    const FeasibilityResult f = IsStrictlyFeasible(m, feasibility_options);
     ++result_->feasibility_problems;
     if (f.status == FeasibilityStatus::kNotStrictlyFeasible) ++result_->feasibility_not_feasible;
     if (f.status == FeasibilityStatus::kUndetermined) ++result_->feasibility_undetermined;
-    if (f.sdp.iterations >= FeasibilityOptions().sdp.max_iterations) {
+    if (f.sdp.iterations >= feasibility_options.sdp.max_iterations) {
       ++result_->feasibility_iteration_limit;  // whatever status the SDP then reported
     }
     result_->sdp_iterations += f.sdp.iterations;
