@@ -336,6 +336,11 @@ bool ReachedResolution(const EvaluatedBox& best, const DaqBranchAndPruneOptions&
 bool ReachedBudget(const DaqBranchAndPruneResult& r, const DaqBranchAndPruneOptions& o) {
   return r.boxes_evaluated + 2 > o.max_boxes;
 }
+bool ReachedStall(const DaqBranchAndPruneResult& r, bool have_result,
+                  const DaqBranchAndPruneOptions& o) {
+  return have_result && !o.exhaustive && o.max_boxes_without_improvement > 0 &&
+         r.boxes_evaluated - r.boxes_at_result >= o.max_boxes_without_improvement;
+}
 
 // LM on the DAQ projection error from (omega, pi), in place (unchanged if the
 // solve is unusable or its omega is not positive definite).
@@ -392,7 +397,7 @@ DiacBox DiacBoxFromIntrinsics(const IntrinsicsBounds& b) {
 
 bool DaqBranchAndPruneOptions::Check() const {
   return bounds.Check() && cost_tolerance >= 0 && min_box_width > 0 && max_boxes >= 1 &&
-         gev_tolerance > 0 && prune_margin >= 0;
+         gev_tolerance > 0 && prune_margin >= 0 && max_boxes_without_improvement >= 0;
 }
 
 const char* DaqBranchAndPruneStatusToString(DaqBranchAndPruneStatus status) {
@@ -401,6 +406,7 @@ const char* DaqBranchAndPruneStatusToString(DaqBranchAndPruneStatus status) {
     case DaqBranchAndPruneStatus::kResolved: return "RESOLVED";
     case DaqBranchAndPruneStatus::kExhausted: return "EXHAUSTED";
     case DaqBranchAndPruneStatus::kBudgetExhausted: return "BUDGET_EXHAUSTED";
+    case DaqBranchAndPruneStatus::kStalled: return "STALLED";
     case DaqBranchAndPruneStatus::kNoFeasibleBox: return "NO_FEASIBLE_BOX";
     case DaqBranchAndPruneStatus::kInvalidInput: return "INVALID_INPUT";
   }
@@ -605,7 +611,14 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
         c.inside = inner.Contains(c.omega);
         ++result.refined_candidates;
         result.candidates_at_bounds += !c.inside;
-        if (Preferred(c, candidate)) candidate = c;
+        if (Preferred(c, candidate)) {
+          // An improvement for the stall stop: a cost lower by more than
+          // 1e-6 relative, or a result now inside the bounds.
+          if (!(c.cost >= candidate.cost * (1 - 1e-6)) || c.inside != candidate.inside) {
+            result.boxes_at_result = result.boxes_evaluated;
+          }
+          candidate = c;
+        }
       }
     }
     alive.push(std::move(b));
@@ -631,6 +644,16 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
       result.status = DaqBranchAndPruneStatus::kBudgetExhausted;
       result.message = StrCat(result.boxes_evaluated, " boxes evaluated (max_boxes ",
                               options.max_boxes, "), ", alive.size(), " still alive");
+      stopped = true;
+      break;
+    }
+    if (ReachedStall(result, std::isfinite(candidate.cost), options)) {
+      result.status = DaqBranchAndPruneStatus::kStalled;
+      result.message = StrCat("the result has not improved over the last ",
+                              result.boxes_evaluated - result.boxes_at_result,
+                              " boxes evaluated (max_boxes_without_improvement ",
+                              options.max_boxes_without_improvement, "), ", alive.size(),
+                              " still alive");
       stopped = true;
       break;
     }

@@ -32,7 +32,9 @@
 // in every entry (the resolution stop; with `exhaustive`, such boxes are set
 // aside and the search goes on until no box is left to split: every box
 // discarded or at the resolution, the paper's termination when the cost
-// tolerance is not reached), or at the box budget. The best refined
+// tolerance is not reached), when `max_boxes_without_improvement` boxes
+// have been evaluated since the result last improved (the stall stop; not
+// with `exhaustive`), or at the box budget. The best refined
 // candidate is returned: the lowest cost among those the refinement left
 // inside the bounds (more than min_box_width from every face of the initial
 // box), if any, since the LM is unconstrained and with noisy cameras it can
@@ -74,11 +76,19 @@
 // the LMIs of small boxes around the true DIAC are infeasible (no DAQ of
 // rank 3 fits them exactly), so the search now mostly ends as the paper's
 // does, every box discarded and the best refined witness returned
-// (kExhausted). Left: at 4 views and low noise that takes longer than the
+// (kExhausted). At 4 views and low noise that took longer than the
 // resolution stop did (0.5 px: median 1.7 s against 0.22 s; 20 trials, the
 // DAQ paper's protocol, seed 2); a prune margin of 1e-2, which keeps boxes
 // near the truth alive, took it to 0.28 s but made 2 px slower (0.65 s
 // against 0.24 s) and lost a trial's minimum there, so the default stays.
+// Session 32: in those searches the result's minimum (its cost within 1e-6)
+// was found by the 17th box in every one of 120 trials (4, 5 views, 0.5, 1,
+// 2 px, the DAQ paper's protocol, seed 2) and of 200 (4 views, 1.5, 2 px,
+// the QUARCH protocol, seed 1), mostly by the first box's refined witness;
+// the thousands of boxes after it re-found it. Hence the stall stop
+// (max_boxes_without_improvement, 200 by default, ~10x the latest find
+// seen): the same minimum in every trial measured, 3-13x faster at 4-5
+// views (README, The branch-and-prune DAQ search).
 //   - Boxes narrower than min_box_width are not split (the paper stops
 //     "when the bounds on omega are tight enough"). With noisy cameras no
 //     refined cost reaches the tolerance, and the exhaustive search to that
@@ -148,6 +158,13 @@ struct DaqBranchAndPruneOptions {
   // The budget of boxes evaluated (each: n - 1 GEV problems and one
   // feasibility problem).
   int max_boxes = 20000;
+  // Stop when this many boxes have been evaluated since the result last
+  // improved (its cost by more than 1e-6 relative, or it moved inside the
+  // bounds); 0: never. Not with `exhaustive`. Not a proof of optimality
+  // (neither is the resolution stop): the witnesses' costs only rank the
+  // boxes, and with noisy cameras the rest of the search re-finds the
+  // result's minimum until every box is discarded (see "Measured" above).
+  int max_boxes_without_improvement = 200;  // default 200
   // Relative tolerance of the GEV bisections (the bound is their upper end,
   // so a looser tolerance only prunes less).
   double gev_tolerance = 1e-3;
@@ -175,6 +192,8 @@ enum class DaqBranchAndPruneStatus {
   kExhausted,        // every box was discarded after the first: the best
                      // refined witness of an earlier, larger box
   kBudgetExhausted,  // max_boxes reached first: the best refined witness so far
+  kStalled,          // max_boxes_without_improvement boxes evaluated since the
+                     // result last improved: the best refined witness so far
   kNoFeasibleBox,    // the initial box was discarded: no rank-3 DAQ (with
                      // the chirality, if used) has its DIAC within the bounds
   kInvalidInput,     // fewer than 3 views, or P_1's frame cannot be formed
@@ -189,7 +208,8 @@ struct DaqBranchAndPruneResult {
     return status == DaqBranchAndPruneStatus::kConverged ||
            status == DaqBranchAndPruneStatus::kResolved ||
            status == DaqBranchAndPruneStatus::kExhausted ||
-           status == DaqBranchAndPruneStatus::kBudgetExhausted;
+           status == DaqBranchAndPruneStatus::kBudgetExhausted ||
+           status == DaqBranchAndPruneStatus::kStalled;
   }
   // In the input cameras' frame: the rank-3 DAQ (scaled to omega_33 = 1 in
   // P_1's frame), the plane at infinity (unit norm, Omega * plane = 0), the
@@ -232,6 +252,9 @@ struct DaqBranchAndPruneResult {
   // any (a cost within cost_tolerance excepted).
   int refined_candidates = 0;
   int candidates_at_bounds = 0;
+  // boxes_evaluated when the result's candidate was found (the rest of the
+  // search did not improve on it).
+  int boxes_at_result = 0;
   int sdp_iterations = 0;
   double time_s = 0.0;
   // Of which: the GEV problems (step 1), the feasibility problems (step 2)

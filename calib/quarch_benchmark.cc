@@ -25,6 +25,8 @@
 //   library's)
 //   [--daq_prune_margin M] (the DAQ search discards a box whose normalised
 //   feasibility margin is below -M; default the library's)
+//   [--daq_max_boxes_without_improvement N] (the DAQ search's stall stop;
+//   default the library's)
 //   [--protocol quarch|daq] (daq: the DAQ paper's scenes, UseDaqPaperProtocol;
 //   the JSON's daq_success_rate is that paper's criterion, focal lengths and
 //   principal point within 20 % and |skew| < 20 px, for every protocol)
@@ -111,6 +113,7 @@ int Run(int argc, char** argv) {
   bool daq_protocol = false;
   double daq_min_box_width = DaqBranchAndPruneOptions().min_box_width;
   double daq_prune_margin = DaqBranchAndPruneOptions().prune_margin;
+  int daq_max_boxes_without_improvement = DaqBranchAndPruneOptions().max_boxes_without_improvement;
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") {
@@ -143,6 +146,8 @@ int Run(int argc, char** argv) {
       daq_min_box_width = std::stod(v);
     } else if (k == "--daq_prune_margin") {
       daq_prune_margin = std::stod(v);
+    } else if (k == "--daq_max_boxes_without_improvement") {
+      daq_max_boxes_without_improvement = std::stoi(v);
     } else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -162,6 +167,7 @@ int Run(int argc, char** argv) {
     if (chirality) o.daq_branch_and_prune.use_chirality = true;
     o.daq_branch_and_prune.min_box_width = daq_min_box_width;
     o.daq_branch_and_prune.prune_margin = daq_prune_margin;
+    o.daq_branch_and_prune.max_boxes_without_improvement = daq_max_boxes_without_improvement;
     ms.push_back(o);
   }
   const bool any_daq = std::any_of(ms.begin(), ms.end(), [](const SelfCalibrationOptions& o) {

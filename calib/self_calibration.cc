@@ -232,7 +232,8 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
     daq = BranchAndPruneDaq(subset(Pc), options.daq_branch_and_prune);
     plane_message = StrCat("branch-and-prune DAQ search: ",
                            DaqBranchAndPruneStatusToString(daq.status), ": ", daq.message, "; ",
-                           daq.boxes_evaluated, " boxes (", daq.boxes_discarded, " discarded), ",
+                           daq.boxes_evaluated, " boxes (", daq.boxes_discarded, " discarded; the "
+                           "result's found by box ", daq.boxes_at_result, "), ",
                            daq.gev_problems, " GEV (", daq.gev_reused, " more taken from the "
                            "parent box) and ", daq.feasibility_problems,
                            " feasibility problems (", daq.feasibility_not_feasible,

@@ -125,6 +125,10 @@ void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOption
                             "the search's resolution in the entries of the DIAC");
   manager->AddDefaultOption("DaqBranchAndPrune.max_boxes", &options->max_boxes,
                             "the budget of boxes evaluated");
+  manager->AddDefaultOption("DaqBranchAndPrune.max_boxes_without_improvement",
+                            &options->max_boxes_without_improvement,
+                            "stop when this many boxes were evaluated since the result last "
+                            "improved (0: never; not with exhaustive)");
   manager->AddDefaultOption("DaqBranchAndPrune.exhaustive", &options->exhaustive,
                             "go on until every box is discarded or at min_box_width (1/0; "
                             "default: stop when the lowest-cost box reaches it)");

@@ -111,7 +111,9 @@ TEST(DaqBranchAndPrune, TheSearchAloneEndsNearTheTruth) {
       EXPECT_LT(r.cost, 1e-2);
       EXPECT_GT(r.boxes_discarded, 0);
       EXPECT_GT(r.boxes_evaluated, 50);  // 79 (default stop) and ~1500 (exhaustive)
-      if (exhaustive) EXPECT_GT(r.boxes_at_resolution, 1);
+      if (exhaustive) {
+        EXPECT_GT(r.boxes_at_resolution, 1);
+      }
     }
   }
 }
@@ -260,10 +262,14 @@ TEST(DaqBranchAndPrune, RefiningEveryWitnessOnlyAddsCandidates) {
   int more = 0;
   for (int seed : {13, 30, 37}) {
     const NormalisedInstance inst = PerturbedInstance(seed);
+    // Without the stall stop, which counts the boxes since the result last
+    // improved, so that the path depends on the candidates refined.
     DaqBranchAndPruneOptions o;
+    o.max_boxes_without_improvement = 0;
+    DaqBranchAndPruneOptions o_every = o;
     o.refine_every_witness = false;
     const DaqBranchAndPruneResult best_only = BranchAndPruneDaq(inst.P, o);
-    const DaqBranchAndPruneResult every = BranchAndPruneDaq(inst.P);
+    const DaqBranchAndPruneResult every = BranchAndPruneDaq(inst.P, o_every);
     ASSERT_TRUE(best_only.usable() && every.usable()) << best_only.message << "; " << every.message;
     EXPECT_EQ(every.boxes_evaluated, best_only.boxes_evaluated) << "seed " << seed;
     EXPECT_GE(every.refined_candidates, best_only.refined_candidates) << "seed " << seed;
@@ -366,6 +372,51 @@ TEST(DaqBranchAndPrune, AnIllConditionedInputFrameIsConditioned) {
           << "seed " << seed << " chirality " << chirality << ": " << r.sdp_status;
     }
   }
+}
+
+// The stall stop (max_boxes_without_improvement): with noisy cameras the
+// search without it re-finds its result's minimum until every box is
+// discarded; with it the search ends N boxes after the result last improved,
+// at the same result. 4 views, cameras 2..4 perturbed (PerturbedInstance).
+TEST(DaqBranchAndPrune, TheStallStopEndsANoisySearchAtTheSameResult) {
+  int stalled = 0;
+  for (int seed : {1, 4, 7}) {  // 891, 749, 623 boxes without the stall stop
+    const NormalisedInstance inst = PerturbedInstance(seed);
+    DaqBranchAndPruneOptions full_options;
+    full_options.max_boxes_without_improvement = 0;
+    const DaqBranchAndPruneResult full = BranchAndPruneDaq(inst.P, full_options);
+    const DaqBranchAndPruneResult r = BranchAndPruneDaq(inst.P);
+    ASSERT_TRUE(full.usable() && r.usable()) << full.message << "; " << r.message;
+    EXPECT_NE(full.status, DaqBranchAndPruneStatus::kStalled);
+    EXPECT_LE(r.boxes_evaluated, full.boxes_evaluated) << "seed " << seed;
+    if (r.status == DaqBranchAndPruneStatus::kStalled) {
+      ++stalled;
+      const int n = DaqBranchAndPruneOptions().max_boxes_without_improvement;
+      EXPECT_GE(r.boxes_evaluated - r.boxes_at_result, n) << "seed " << seed;
+      EXPECT_LE(r.boxes_evaluated - r.boxes_at_result, n + 1) << "seed " << seed;  // 2 per split
+    }
+    EXPECT_EQ(r.boxes_at_result, full.boxes_at_result) << "seed " << seed;
+    EXPECT_LT((r.omega - full.omega).norm(), 1e-6 * full.omega.norm()) << "seed " << seed;
+    EXPECT_NEAR(r.cost, full.cost, 1e-6 * full.cost) << "seed " << seed;
+  }
+  EXPECT_EQ(stalled, 3);
+}
+
+// The stall stop does not apply to the exhaustive search.
+TEST(DaqBranchAndPrune, TheExhaustiveSearchIgnoresTheStallStop) {
+  const NormalisedInstance inst = MakeInstance(5, 101);
+  DaqBranchAndPruneOptions o;
+  o.refine = false;
+  o.min_box_width = 1e-2;
+  o.max_boxes_without_improvement = 1;
+  o.cost_tolerance = 0;
+  const DaqBranchAndPruneResult stalled = BranchAndPruneDaq(inst.P, o);
+  EXPECT_EQ(stalled.status, DaqBranchAndPruneStatus::kStalled) << stalled.message;
+  EXPECT_TRUE(stalled.usable());
+  o.exhaustive = true;
+  const DaqBranchAndPruneResult exhaustive = BranchAndPruneDaq(inst.P, o);
+  EXPECT_EQ(exhaustive.status, DaqBranchAndPruneStatus::kResolved) << exhaustive.message;
+  EXPECT_GT(exhaustive.boxes_evaluated, stalled.boxes_evaluated);
 }
 
 TEST(DaqBranchAndPrune, FewerThanThreeViewsIsInvalidInput) {
