@@ -12,7 +12,11 @@
 // daq_branch_and_prune[_chirality], of the one its refinement on the DAQ
 // projection error reaches from the true plane and its linear DIAC), the 3D
 // error against the best projective fit of the reconstruction to the truth,
-// focal and principal point errors, per-stage times.
+// focal and principal point errors, per-stage times; and "same minimum or
+// nearer" (the same minimum, or a 3D error to the truth below the
+// reference's: with noise LM from the true plane can end at a worse minimum,
+// e.g. at an implausible K, or fail; the JSON's same_minimum_or_nearer_rate).
+// The text table is unchanged.
 //
 // quarch_benchmark --views 4,5,6 --noise 0,1,2 --trials 50
 //   --methods quarc_m,quarch_m,quarch_star_m,quarch_multistart --seed 1
@@ -93,6 +97,10 @@ std::string JsonString(const std::string& text) {
 
 struct Sample {
   bool ok = false, success = false, same = false, daq_success = false;
+  // The same minimum, or a cloud nearer the truth than the reference's (the
+  // reference failed, or LM from the true plane ended at a worse minimum:
+  // with noise it can, e.g. at an implausible K that the multistart refuses).
+  bool same_or_nearer = false;
   double err3d = 0, err3d_vs_fit = 0, df = 0, dpp = 0, seconds = 0;
   // RMS distance to the "same minimum" reference's cloud after the best
   // similarity alignment (NaN when the method or the reference failed).
@@ -204,10 +212,17 @@ int Run(int argc, char** argv) {
         ref_options.method = SelfCalibrationMethod::kDaqBranchAndPrune;
         const SelfCalibrationResult ref_daq =
             any_daq ? SelfCalibrate(rec, ref_options) : SelfCalibrationResult();
+        auto err3d_of = [&](const SelfCalibrationResult& x) {
+          return x.success() ? AlignedRms(Cloud(x.metric_points), truth)
+                             : std::numeric_limits<double>::infinity();
+        };
+        const double ref_modulus_err3d = err3d_of(ref_modulus);
+        const double ref_daq_err3d = any_daq ? err3d_of(ref_daq) : NAN;
         for (size_t m = 0; m < ms.size(); ++m) {
           const SelfCalibrationOptions& o = ms[m];
           const bool daq = o.method == SelfCalibrationMethod::kDaqBranchAndPrune;
           const SelfCalibrationResult& ref = daq ? ref_daq : ref_modulus;
+          const double ref_err3d = daq ? ref_daq_err3d : ref_modulus_err3d;
           const SelfCalibrationResult r = SelfCalibrate(rec, o);
           Sample s;
           s.seconds = r.total_seconds;
@@ -227,6 +242,7 @@ int Run(int argc, char** argv) {
                             std::abs(r.K(1, 2) / Kt(1, 2) - 1) < 0.2 && std::abs(r.K(0, 1)) < 20;
             if (ref.success()) s.err3d_vs_reference = AlignedRms(X, Cloud(ref.metric_points));
             s.same = ref.success() && s.err3d_vs_reference < 1e-3;
+            s.same_or_nearer = s.same || s.err3d < ref_err3d;
             s.df = std::abs(r.K(0, 0) - scene.K(0, 0)) + std::abs(r.K(1, 1) - scene.K(1, 1));
             s.dpp = std::abs(r.K(0, 2) - scene.K(0, 2)) + std::abs(r.K(1, 2) - scene.K(1, 2));
           } else {
@@ -239,6 +255,8 @@ int Run(int argc, char** argv) {
                   << ", \"noise\": " << sigma << ", \"trial\": " << t
                   << ", \"ok\": " << (s.ok ? "true" : "false")
                   << ", \"same_minimum\": " << (s.same ? "true" : "false")
+                  << ", \"same_minimum_or_nearer\": " << (s.same_or_nearer ? "true" : "false")
+                  << ", \"reference_err3d\": " << Num(ref_err3d)
                   << ", \"err3d\": " << (s.ok ? s.err3d : -1)
                   << ", \"err3d_vs_fit\": " << (s.ok ? s.err3d_vs_fit : -1)
                   << ", \"err3d_vs_reference\": " << Num(s.err3d_vs_reference)
@@ -261,12 +279,13 @@ int Run(int argc, char** argv) {
       for (size_t m = 0; m < ms.size(); ++m) {
         const auto& v = all[m];
         const int n = static_cast<int>(v.size());
-        int succ = 0, same = 0, daq_succ = 0;
+        int succ = 0, same = 0, same_or_nearer = 0, daq_succ = 0;
         std::vector<double> e3, ef, df, dpp, tm;
         std::map<std::string, std::vector<double>> stages;
         for (const auto& s : v) {
           succ += s.success;
           same += s.same;
+          same_or_nearer += s.same_or_nearer;
           daq_succ += s.daq_success;
           e3.push_back(s.err3d);
           ef.push_back(s.err3d_vs_fit);
@@ -284,6 +303,7 @@ int Run(int argc, char** argv) {
         json << "{\"method\": \"" << methods[m] << "\", \"views\": " << nv
              << ", \"noise\": " << sigma << ", \"trials\": " << n << ", \"success_rate\": " << sr
              << ", \"same_minimum_rate\": " << smr
+             << ", \"same_minimum_or_nearer_rate\": " << (n ? double(same_or_nearer) / n : 0)
              << ", \"daq_success_rate\": " << (n ? double(daq_succ) / n : 0)
              << ", \"median_err3d\": " << Num(Median(e3))
              << ", \"median_err3d_vs_fit\": " << Num(Median(ef))
