@@ -161,7 +161,7 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
   if (!options.daq_branch_and_prune.Check()) {
     throw InputError("--DaqBranchAndPrune.*: invalid bounds or tolerances (focal_min > 0, "
                      "focal_max > focal_min, skew_max >= 0, principal_point_max >= 0, "
-                     "min_box_width > 0, max_boxes >= 1)");
+                     "min_box_width > 0, max_boxes >= 1, max_boxes_without_improvement >= 0)");
   }
   sc.daq_branch_and_prune = options.daq_branch_and_prune;
   if (options.quarch_sdp == "log_det") {

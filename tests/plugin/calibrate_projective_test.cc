@@ -105,6 +105,7 @@ TEST_F(CalibrateProjectiveTest, DaqBranchAndPruneFromTheCommandLine) {
                               " --SelfCalibration.method daq_branch_and_prune"
                               " --DaqBranchAndPrune.use_chirality 0"
                               " --DaqBranchAndPrune.refine_every_witness 0"
+                              " --DaqBranchAndPrune.max_boxes_without_improvement 50"
                               " --DaqBranchAndPrune.focal_min 0.5 --DaqBranchAndPrune.focal_max 2");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const nlohmann::json j = ReadJsonFile(out.string());
@@ -127,6 +128,14 @@ TEST_F(CalibrateProjectiveTest, DaqBranchAndPruneFromTheCommandLine) {
                 " --DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 1");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("ERROR: --DaqBranchAndPrune"), std::string::npos) << r.output;
+
+  r = RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
+                (dir_ / "daq4.json").string() +
+                " --SelfCalibration.method daq_branch_and_prune"
+                " --DaqBranchAndPrune.max_boxes_without_improvement -1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("ERROR: --DaqBranchAndPrune"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir_ / "daq4.json"));
 }
 
 TEST_F(CalibrateProjectiveTest, BadInputIsAOneLineErrorAndExitOne) {
