@@ -114,25 +114,22 @@ TEST_F(CalibrateProjectiveTest, DaqBranchAndPruneFromTheCommandLine) {
   EXPECT_NEAR(j["K"][0][0].get<double>(), 300.0, 1e-4);
   EXPECT_NE(r.output.find("daq_branch_and_prune"), std::string::npos) << r.output;
 
-  r = RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
-                (dir_ / "daq2.json").string() +
-                " --SelfCalibration.method daq_branch_and_prune"
-                " --DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 3");
+  // The search with `flags`, writing `name`.
+  auto run_daq = [&](const std::string& name, const std::string& flags) {
+    return RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
+                     (dir_ / name).string() + " --SelfCalibration.method daq_branch_and_prune " +
+                     flags);
+  };
+  r = run_daq("daq2.json", "--DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 3");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("ERROR: self-calibration failed: NO_FEASIBLE_DAQ"), std::string::npos)
       << r.output;
 
-  r = RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
-                (dir_ / "daq3.json").string() +
-                " --SelfCalibration.method daq_branch_and_prune"
-                " --DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 1");
+  r = run_daq("daq3.json", "--DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 1");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("ERROR: --DaqBranchAndPrune"), std::string::npos) << r.output;
 
-  r = RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
-                (dir_ / "daq4.json").string() +
-                " --SelfCalibration.method daq_branch_and_prune"
-                " --DaqBranchAndPrune.max_boxes_without_improvement -1");
+  r = run_daq("daq4.json", "--DaqBranchAndPrune.max_boxes_without_improvement -1");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("ERROR: --DaqBranchAndPrune"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir_ / "daq4.json"));
