@@ -96,6 +96,7 @@ def main():
     for row in json.load(open(summary)):
         print(f"{row['method']:18s} {row['views']:3d} {row['noise']:4.1f} "
               f"success {row['success_rate']:.3f} same_min {row['same_minimum_rate']:.3f} "
+              f"same_or_nearer {row['same_minimum_or_nearer_rate']:.3f} "
               f"med_err3d {row['median_err3d']} med_vs_fit {row['median_err3d_vs_fit']} "
               f"time {row['median_time_s']}")
     return 0
