@@ -252,8 +252,9 @@ struct DaqBranchAndPruneResult {
   // any (a cost within cost_tolerance excepted).
   int refined_candidates = 0;
   int candidates_at_bounds = 0;
-  // boxes_evaluated when the result's candidate was found (the rest of the
-  // search did not improve on it).
+  // boxes_evaluated when the result last improved (as for the stall stop: a
+  // cost lower by more than 1e-6 relative, or a result now inside the
+  // bounds); the boxes after it did not.
   int boxes_at_result = 0;
   int sdp_iterations = 0;
   double time_s = 0.0;
