@@ -217,7 +217,7 @@ int Run(int argc, char** argv) {
                              : std::numeric_limits<double>::infinity();
         };
         const double ref_modulus_err3d = err3d_of(ref_modulus);
-        const double ref_daq_err3d = any_daq ? err3d_of(ref_daq) : NAN;
+        const double ref_daq_err3d = err3d_of(ref_daq);  // inf when not run
         for (size_t m = 0; m < ms.size(); ++m) {
           const SelfCalibrationOptions& o = ms[m];
           const bool daq = o.method == SelfCalibrationMethod::kDaqBranchAndPrune;
