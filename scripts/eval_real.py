@@ -13,7 +13,8 @@ format of ../shared/data/README.md), this
      truth, on the same tracks: where our K lands on it, the remaining error
      is the data's, not the self-calibration's);
 and prints and saves (markdown and JSON) per method: df = |fx - fx_gt| +
-|fy - fy_gt|, duv = |u0 - u0_gt| + |v0 - v0_gt|, dskew = |skew|, the RMS error of
+|fy - fy_gt|, duv = |u0 - u0_gt| + |v0 - v0_gt|, dskew = |skew - skew_gt| (the
+skew K[0, 1]; the true skew is 0 on real sequences), the RMS error of
 the camera centres after the best similarity alignment to the true ones (in the
 true cameras' units), the registered views, the wall time, and the wall time
 as a ratio to colmap mapper's in the same run.
@@ -112,7 +113,7 @@ def errors(K, Kgt):
         "skew": float(K[0, 1]),
         "df": float(abs(K[0, 0] - Kgt[0, 0]) + abs(K[1, 1] - Kgt[1, 1])),
         "duv": float(abs(K[0, 2] - Kgt[0, 2]) + abs(K[1, 2] - Kgt[1, 2])),
-        "dskew": float(abs(K[0, 1])),
+        "dskew": float(abs(K[0, 1] - Kgt[0, 1])),
     }
 
 
