@@ -103,7 +103,8 @@ bool SelfCalibratorOptions::Check() const {
          (camera_model == "auto" || MetricCameraModelFromName(camera_model, &m)) &&
          (orientation_prior == "view_graph" || orientation_prior == "consecutive") &&
          max_degenerate_pair_fraction >= 0 && min_rotation_deg >= 0 && retry_calibration_views >= 0 &&
-         retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 && projective.Check() &&
+         retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 &&
+         max_aspect_ratio >= 1 && max_relative_skew >= 0 && projective.Check() &&
          metric_ba.Check() && metric_registration.Check() && daq_branch_and_prune.Check();
 }
 
@@ -253,6 +254,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     throw InputError(StrCat("--SelfCalibration.method: unknown method \"", options.method, "\""));
   }
   sc.daq_branch_and_prune = options.daq_branch_and_prune;
+  sc.multistart_max_aspect_ratio = options.max_aspect_ratio;
+  sc.multistart_max_relative_skew = options.max_relative_skew;
   std::map<int64_t, int> view_of_image;
   for (int v = 0; v < projective.num_views(); ++v) view_of_image[projective.views[v].image_id] = v;
   // The view graph: verified inlier counts between registered views.
@@ -511,6 +514,19 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     throw InputError(StrCat("degenerate motion: the views rotate by at most ", max_rotation,
                             " degrees (a pure translation); self-calibration needs rotation "
                             "about at least two axes"));
+  }
+  if (!IsPlausibleK(calibration.K, sc)) {
+    // Not a camera: a metric BA started from it ends at a wrong model, or
+    // fails for a reason that hides this one.
+    const Eigen::Matrix3d& K = calibration.K;
+    throw InputError(StrCat(
+        "self-calibration found no plausible camera (fx ", K(0, 0), ", fy ", K(1, 1), ", skew ",
+        K(0, 1), ": fy / fx ", K(0, 0) > 0 ? K(1, 1) / K(0, 0) : 0.0, " and |skew| / fx ",
+        K(0, 0) > 0 ? std::abs(K(0, 1)) / K(0, 0) : 0.0, ", plausible within ",
+        1.0 / options.max_aspect_ratio, "-", options.max_aspect_ratio, " and ",
+        options.max_relative_skew, "; --SelfCalibration.max_aspect_ratio, "
+        "--SelfCalibration.max_relative_skew): the images do not determine the camera, e.g. "
+        "too few views or too narrow a field of view; add views from other positions"));
   }
 
   // 5. Metric bundle adjustment.
@@ -783,6 +799,11 @@ int RunSelfCalibrator(int argc, char** argv) {
   manager.AddDefaultOption("SelfCalibration.retry_min_agreeing_fraction",
                            &options.retry_min_agreeing_fraction,
                            "retry when fewer than this fraction of the upgraded views agree with K");
+  manager.AddDefaultOption("SelfCalibration.max_aspect_ratio", &options.max_aspect_ratio,
+                           "refuse a self-calibrated K whose fy / fx is beyond this or its "
+                           "inverse (>= 1)");
+  manager.AddDefaultOption("SelfCalibration.max_relative_skew", &options.max_relative_skew,
+                           "refuse a self-calibrated K whose |skew| exceeds this fraction of fx");
   manager.AddDefaultOption("MetricBundleAdjustment.outlier_threshold_px",
                            &options.metric_ba.outlier_threshold_px,
                            "observations above this error are removed, pixels");

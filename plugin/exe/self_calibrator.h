@@ -95,6 +95,13 @@ struct SelfCalibratorOptions {
   // retry.
   int retry_calibration_views = 6;
   double retry_min_agreeing_fraction = 0.5;
+  // The bounds of a plausible camera (calib/self_calibration.h: IsPlausibleK;
+  // the multistart keeps only such K): fy / fx within [1 / max_aspect_ratio,
+  // max_aspect_ratio] and |skew| <= max_relative_skew * fx. A self-calibrated
+  // K outside them, after the retries, is refused: the images did not
+  // determine the camera (e.g. a narrow field of view with few views).
+  double max_aspect_ratio = 1.5;    // default 1.5 (>= 1)
+  double max_relative_skew = 0.1;   // default 0.1 (>= 0)
   ProjectiveReconstructorOptions projective;
   // Views whose upgraded camera disagrees with K are re-registered by PnP
   // before the metric BA (calib/metric_registration.h).

@@ -299,6 +299,35 @@ TEST_F(SelfCalibratorTest, SecondCameraIsRefusedUnlessChosen) {
   EXPECT_EQ(FileBytes(db), bytes);
 }
 
+// A self-calibrated K outside the plausibility bounds is refused before the
+// metric BA, the database untouched. Here the bounds are set so that the
+// scene's own camera (fy / fx 1.02) is outside them.
+TEST_F(SelfCalibratorTest, ImplausibleCameraIsRefused) {
+  const fs::path db = Database(Scene(6, 0.0, 37), "implausible.db");
+  const std::string bytes = FileBytes(db);
+  const fs::path out = dir_ / "m";
+  const CommandResult r = RunQuarch(
+      "self_calibrator --database_path " + db.string() + " --output_path " + out.string() +
+      " --write_to_database 1 --SelfCalibration.max_aspect_ratio 1.01 "
+      "--SelfCalibration.max_relative_skew 0.05");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const std::string error = ErrorLine(r.output);
+  EXPECT_NE(error.find("no plausible camera"), std::string::npos) << r.output;
+  EXPECT_NE(error.find("--SelfCalibration.max_aspect_ratio"), std::string::npos) << r.output;
+  EXPECT_EQ(FileBytes(db), bytes);
+  EXPECT_FALSE(fs::exists(db.string() + ".bak"));
+  EXPECT_FALSE(fs::exists(out / "cameras.bin"));
+
+  // Bounds that admit no camera are invalid options.
+  const CommandResult invalid = RunQuarch(
+      "self_calibrator --database_path " + db.string() + " --output_path " + out.string() +
+      " --SelfCalibration.max_aspect_ratio 0.9");
+  EXPECT_EQ(invalid.exit_code, 1) << invalid.output;
+  EXPECT_NE(ErrorLine(invalid.output).find("invalid options"), std::string::npos)
+      << invalid.output;
+  EXPECT_EQ(FileBytes(db), bytes);
+}
+
 TEST_F(SelfCalibratorTest, PanoramicPairsAreRefusedAsDegenerate) {
   SyntheticDatabaseOptions options;
   options.config = 5;  // PANORAMIC: what COLMAP reports for a pure rotation
