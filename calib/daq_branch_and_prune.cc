@@ -626,7 +626,11 @@ DaqBranchAndPruneResult BranchAndPruneDaq(const std::vector<Matrix34d>& P_in,
   EvaluatedBox root;
   if (!bp.Evaluate(initial, nullptr, &root)) {
     result.status = DaqBranchAndPruneStatus::kNoFeasibleBox;
-    result.message = "the LMIs are infeasible over the whole initial box";
+    const IntrinsicsBounds& b = options.bounds;
+    result.message = StrCat("the LMIs are infeasible over the whole initial box: no camera within "
+                            "the bounds (fx, fy ", b.focal_min, "-", b.focal_max, ", |skew| <= ",
+                            b.skew_max, ", |cx|, |cy| <= ", b.principal_point_max,
+                            ", normalised); the camera may lie outside them (widen them)");
     result.time_s = timer.ElapsedSeconds();
     return result;
   }

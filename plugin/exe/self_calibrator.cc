@@ -492,9 +492,14 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   report["self_calibration_agreement_cost"] = JsonNumber(best_cost);
   timings["self_calibration"] = timer.ElapsedSeconds();
   if (!calibration.success()) {
+    const bool daq_bounds = calibration.status == SelfCalibrationStatus::kNoFeasibleDaq ||
+                            calibration.status == SelfCalibrationStatus::kDaqAtBounds;
     throw InputError(StrCat("self-calibration failed (",
                             SelfCalibrationStatusToString(calibration.status),
-                            "): ", calibration.message));
+                            "): ", calibration.message,
+                            daq_bounds ? "; --DaqBranchAndPrune.focal_min, focal_max, skew_max "
+                                         "and principal_point_max set the bounds"
+                                       : ""));
   }
   result.K_self_calibrated = calibration.K;
   log << "K: fx " << calibration.K(0, 0) << ", fy " << calibration.K(1, 1) << ", cx "

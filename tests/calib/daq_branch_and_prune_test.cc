@@ -175,6 +175,12 @@ TEST(DaqBranchAndPrune, BoundsExcludingTheTruthAreDiscarded) {
     if (r.status == DaqBranchAndPruneStatus::kNoFeasibleBox ||
         r.status == DaqBranchAndPruneStatus::kExhausted) {
       ++discarded;
+      if (r.status == DaqBranchAndPruneStatus::kNoFeasibleBox &&
+          r.message.find("initial box") != std::string::npos) {
+        // The message names the bounds the camera may lie outside of.
+        EXPECT_NE(r.message.find("fx, fy 2-3"), std::string::npos) << r.message;
+        EXPECT_NE(r.message.find("widen them"), std::string::npos) << r.message;
+      }
     } else {
       EXPECT_GT(r.cost, 1e-3) << DaqBranchAndPruneStatusToString(r.status);
     }

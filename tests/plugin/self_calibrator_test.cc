@@ -328,6 +328,24 @@ TEST_F(SelfCalibratorTest, ImplausibleCameraIsRefused) {
   EXPECT_EQ(FileBytes(db), bytes);
 }
 
+// The DAQ search's bounds exclude the camera (fx 420 px is 1.64 normalised):
+// refused with the options that set them, the database untouched.
+TEST_F(SelfCalibratorTest, DaqBoundsExcludingTheCameraAreNamed) {
+  const fs::path db = Database(Scene(6, 0.0, 38), "daq_bounds.db");
+  const std::string bytes = FileBytes(db);
+  const CommandResult r = RunQuarch(
+      "self_calibrator --database_path " + db.string() + " --output_path " +
+      (dir_ / "m").string() +
+      " --write_to_database 1 --SelfCalibration.method daq_branch_and_prune "
+      "--DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 3");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const std::string error = ErrorLine(r.output);
+  EXPECT_NE(error.find("self-calibration failed"), std::string::npos) << r.output;
+  EXPECT_NE(error.find("--DaqBranchAndPrune.focal_min"), std::string::npos) << r.output;
+  EXPECT_EQ(FileBytes(db), bytes);
+  EXPECT_FALSE(fs::exists(dir_ / "m" / "cameras.bin"));
+}
+
 TEST_F(SelfCalibratorTest, PanoramicPairsAreRefusedAsDegenerate) {
   SyntheticDatabaseOptions options;
   options.config = 5;  // PANORAMIC: what COLMAP reports for a pure rotation
