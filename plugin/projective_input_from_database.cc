@@ -106,6 +106,20 @@ ProjectiveInput ProjectiveInputFromDatabase(const DatabaseContents& db,
       add_pair(m.image_id1, m.image_id2, m.matches, std::nullopt);
     }
   }
+  // Nothing to reconstruct from: say which COLMAP step is missing.
+  if (input.images.empty()) {
+    throw InputError(StrCat(db.path, ": none of the ", r.num_images_of_camera, " images of camera ",
+                            camera->camera_id, " has keypoints: run colmap feature_extractor "
+                            "first"));
+  }
+  if (input.pairs.empty()) {
+    throw InputError(StrCat(
+        db.path, ": no image pairs of camera ", camera->camera_id, " with matches",
+        db.two_view_geometries.empty() && db.matches.empty()
+            ? ": run a COLMAP matcher first (e.g. colmap exhaustive_matcher)"
+            : StrCat(" (", r.num_pairs_skipped, " pairs skipped: no inliers, degenerate, or "
+                     "images of another camera)")));
+  }
   std::string message;
   THROW_CHECK(input.Check(&message)) << message;
   return input;

@@ -36,7 +36,8 @@ struct ProjectiveInputFromDatabaseReport {
 // with image 1 the smaller id); for the others (planar or panoramic) the front
 // end estimates F from the inliers. A database without two-view geometries
 // falls back to the raw matches. Throws InputError (several cameras and no
-// camera_id, an unknown camera_id).
+// camera_id, an unknown camera_id, no image of the camera with keypoints, no
+// pair of them with matches).
 ProjectiveInput ProjectiveInputFromDatabase(const DatabaseContents& database,
                                             const ProjectiveInputFromDatabaseOptions& options,
                                             ProjectiveInputFromDatabaseReport* report);

@@ -150,6 +150,37 @@ TEST_F(ProjectiveReconstructorCommandTest, SeveralCamerasNeedACameraId) {
   EXPECT_THROW(ProjectiveInputFromDatabase(read, options, nullptr), InputError);
 }
 
+// A database before feature extraction or before matching: the error names
+// the missing COLMAP step, and the database stays as it was.
+TEST_F(ProjectiveReconstructorCommandTest, NoKeypointsOrNoMatchesNameTheMissingStep) {
+  const SyntheticScene scene = MakeScene(5, 0.0, 25);
+  DatabaseNewContents contents = SyntheticSceneToDatabase(scene);
+  contents.matches.clear();
+  contents.two_view_geometries.clear();
+  const fs::path unmatched = dir_ / "unmatched.db";
+  WriteNewDatabase(unmatched.string(), contents);
+  contents.keypoints.clear();
+  contents.descriptors.clear();
+  const fs::path bare = dir_ / "bare.db";
+  WriteNewDatabase(bare.string(), contents);
+  for (const auto& [db, step] : {std::pair<fs::path, std::string>{unmatched, "matcher"},
+                                 std::pair<fs::path, std::string>{bare, "feature_extractor"}}) {
+    SCOPED_TRACE(db.string());
+    const std::string bytes = FileBytes(db);
+    for (const std::string command : {"projective_reconstructor", "self_calibrator"}) {
+      const CommandResult r =
+          RunQuarch(command + " --database_path " + db.string() + " --output_path " +
+                    (dir_ / (command == "self_calibrator" ? "m" : "P.json")).string() +
+                    (command == "self_calibrator" ? " --write_to_database 1" : ""));
+      EXPECT_EQ(r.exit_code, 1) << r.output;
+      EXPECT_NE(ErrorLine(r.output).find(step), std::string::npos) << r.output;
+      EXPECT_EQ(FileBytes(db), bytes);
+    }
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "P.json"));
+  EXPECT_FALSE(fs::exists(dir_ / "m" / "cameras.bin"));
+}
+
 TEST_F(ProjectiveReconstructorCommandTest, BundleAdjusterRefinesAPerturbedReconstruction) {
   const SyntheticScene scene = MakeScene(8, 0.5, 23);
   const fs::path db = dir_ / "database.db";
