@@ -346,6 +346,30 @@ TEST_F(SelfCalibratorTest, DaqBoundsExcludingTheCameraAreNamed) {
   EXPECT_FALSE(fs::exists(dir_ / "m" / "cameras.bin"));
 }
 
+// A fisheye camera model in the database: refused in auto mode (the output
+// would be a perspective model), the database untouched; an explicit output
+// model runs anyway.
+TEST_F(SelfCalibratorTest, FisheyeDatabaseCameraIsRefusedInAutoMode) {
+  SyntheticDatabaseOptions options;
+  options.camera_model = "OPENCV_FISHEYE";
+  const fs::path db = Database(Scene(7, 0.0, 39), "fisheye.db", options);
+  const std::string bytes = FileBytes(db);
+  const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
+                                    " --output_path " + (dir_ / "m").string() +
+                                    " --write_to_database 1");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  const std::string error = ErrorLine(r.output);
+  EXPECT_NE(error.find("OPENCV_FISHEYE, a fisheye model"), std::string::npos) << r.output;
+  EXPECT_NE(error.find("--SelfCalibration.camera_model"), std::string::npos) << r.output;
+  EXPECT_EQ(FileBytes(db), bytes);
+  EXPECT_FALSE(fs::exists(dir_ / "m" / "cameras.bin"));
+
+  const CommandResult anyway = RunQuarch("self_calibrator --database_path " + db.string() +
+                                         " --output_path " + (dir_ / "m2").string() +
+                                         " --SelfCalibration.camera_model PINHOLE");
+  EXPECT_EQ(anyway.exit_code, 0) << anyway.output;
+}
+
 TEST_F(SelfCalibratorTest, PanoramicPairsAreRefusedAsDegenerate) {
   SyntheticDatabaseOptions options;
   options.config = 5;  // PANORAMIC: what COLMAP reports for a pure rotation
