@@ -95,14 +95,98 @@ bool IsPlausibleK(const Eigen::Matrix3d& K, const SelfCalibrationOptions& option
 
 bool SelfCalibrationOptions::Check() const {
   return multistart_max_relative_skew >= 0 && multistart_max_aspect_ratio >= 1 &&
+         max_frame_condition >= 0 &&
          multistart_chirality_slack >= 0 &&
          sign_correction.Check() && quarch_plane.Check() && lm.Check() && constrained_lm.Check() &&
          daq_branch_and_prune.Check();
 }
 
+namespace {
+
+SelfCalibrationResult SelfCalibrateInFrame(const ProjectiveReconstruction& rec,
+                                           const SelfCalibrationOptions& options);
+
+// The whitening frame of a badly conditioned reconstruction (see
+// SelfCalibrationOptions::max_frame_condition): false (keep the frame) when
+// the stacked normalised cameras' condition number is at most `max_condition`
+// or cannot be computed (non-finite or zero cameras: the self-calibration
+// reports those). Else Hc with det(Hc) > 0 and A Hc^-1 = U, A = U S V' the
+// stacked cameras: Hc = S V'.
+bool WhiteningFrame(const ProjectiveReconstruction& rec, bool normalize, double max_condition,
+                    Eigen::Matrix4d* Hc, double* condition) {
+  const int n = rec.num_views();
+  if (max_condition <= 0 || n == 0) return false;
+  const Eigen::Matrix3d T = normalize && rec.width > 0 && rec.height > 0
+                                ? ImageSizeNormalization(rec.width, rec.height)
+                                : Eigen::Matrix3d::Identity();
+  Eigen::MatrixXd A(3 * n, 4);
+  for (int i = 0; i < n; ++i) {
+    const Matrix34d P = T * rec.views[i].P;
+    const double s = P.norm();
+    if (!(s > 0) || !P.allFinite()) return false;
+    A.middleRows<3>(3 * i) = P / s;
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeFullV);
+  const Eigen::Vector4d sv = svd.singularValues();
+  *condition = sv(3) > 0 ? sv(0) / sv(3) : std::numeric_limits<double>::infinity();
+  if (!(*condition > max_condition) || !(sv(3) > 0)) return false;
+  Eigen::Matrix4d V = svd.matrixV();
+  if (V.determinant() < 0) V.col(3) = -V.col(3);
+  *Hc = sv.asDiagonal() * V.transpose();
+  return true;
+}
+
+}  // namespace
+
 SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                                     const SelfCalibrationOptions& options) {
   THROW_CHECK(options.Check()) << "invalid SelfCalibrationOptions";
+  const Timer timer;
+  Eigen::Matrix4d Hc;
+  double condition = 0.0;
+  if (!WhiteningFrame(rec, options.normalize_image_coordinates, options.max_frame_condition, &Hc,
+                      &condition)) {
+    return SelfCalibrateInFrame(rec, options);
+  }
+  // Cameras P Hc^-1 (each of unit norm) and points Hc X (unit norm): the same
+  // images, and with det(Hc) > 0 the same signs of the centres and points
+  // relative to any plane (pi' X = (Hc^-T pi)' (Hc X)).
+  const Eigen::Matrix4d Hc_inv = Hc.inverse();
+  ProjectiveReconstruction w = rec;
+  for (ProjectiveView& v : w.views) {
+    v.P = v.P * Hc_inv;
+    v.P /= v.P.norm();
+  }
+  for (Eigen::Vector4d& X : w.points) {
+    X = Hc * X;
+    const double s = X.norm();
+    if (s > 0) X /= s;
+  }
+  SelfCalibrationOptions o = options;
+  if (o.start_plane.squaredNorm() > 0) o.start_plane = Hc_inv.transpose() * o.start_plane;
+  SelfCalibrationResult r = SelfCalibrateInFrame(w, o);
+  // Back to the input frame.
+  auto plane_back = [&](Eigen::Vector4d* p) {
+    if (p->squaredNorm() > 0) *p = (Hc.transpose() * *p).normalized();
+  };
+  plane_back(&r.plane_at_infinity);
+  plane_back(&r.initial_plane);
+  for (MultistartCandidate& c : r.multistart_candidates) plane_back(&c.plane);
+  r.H = r.H * Hc;
+  r.stages.insert(r.stages.begin(),
+                  {"frame_conditioning", timer.ElapsedSeconds() - r.total_seconds,
+                   StrCat("the input frame's stacked cameras have condition number ", condition,
+                          " > ", options.max_frame_condition,
+                          ": calibrated in a whitened frame, the planes and the upgrade mapped "
+                          "back")});
+  r.total_seconds = timer.ElapsedSeconds();
+  return r;
+}
+
+namespace {
+
+SelfCalibrationResult SelfCalibrateInFrame(const ProjectiveReconstruction& rec,
+                                           const SelfCalibrationOptions& options) {
   const Timer total;
   // The sub-solvers' options, with options.sdp_solver (if set) in both.
   QuarchPlaneOptions quarch_plane_options = options.quarch_plane;
@@ -731,5 +815,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
                 StrCat(SelfCalibrationMethodToString(options.method), ": K found; ",
                        opt_message));
 }
+
+}  // namespace
 
 }  // namespace quarch

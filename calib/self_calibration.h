@@ -2,6 +2,9 @@
 // reconstruction, after the QUARCH paper (Adlakha et al., ICCV 2021):
 //
 //   0. image-coordinate normalisation (T P_i, see ImageSizeNormalization);
+//      and, only for a badly conditioned input frame (max_frame_condition),
+//      the reconstruction moved to a whitened frame first, every output
+//      mapped back to the input frame;
 //   1. sign correction (Nister's Alg. 2) from the points' chirality, if points
 //      and observations are given (otherwise the cameras are taken as already
 //      sign-corrected);
@@ -132,6 +135,18 @@ struct SelfCalibrationOptions {
   bool multistart_linear_daq_fallback = true;  // default true
   // Normalise image coordinates with the image size (when known).
   bool normalize_image_coordinates = true;  // default true
+  // When the condition number of the stacked cameras (normalised images,
+  // each camera of unit Frobenius norm) exceeds this, the input frame is
+  // first whitened (a 4x4 H_c with det > 0 that makes the stacked cameras'
+  // columns orthonormal; the points moved with it) and every output mapped
+  // back (planes H_c' pi, the upgrade H H_c; K, the metric cameras and
+  // points are frame-independent). Below it nothing changes: the paper's
+  // methods are frame-dependent (the QUARC LP's box, the QUARCH SDPs'
+  // scale), and conditioning every input could change their results. A
+  // frame with condition ~1e8 or more otherwise fails with a misleading
+  // status (rank-deficient camera, degenerate plane); our front end writes
+  // frames of condition ~3. 0: never.
+  double max_frame_condition = 1e6;  // default 1e6
   // The SDP solver for every SDP of the method (the QUARCH plane (17)/(19),
   // the multistart's (17) plane, the constrained LM's steps (22)); see
   // SdpSolverFunction (quarch_plane.h). Empty (default): the bundled SolveSdp,

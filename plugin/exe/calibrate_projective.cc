@@ -21,7 +21,7 @@ bool CalibrateProjectiveOptions::Check() const {
          SelfCalibrationMethodFromString(method, &m) &&
          (quarch_sdp == "log_det" || quarch_sdp == "max_margin") &&
          (orientation_prior == "consecutive" || orientation_prior == "view_graph") &&
-         daq_branch_and_prune.Check();
+         max_frame_condition >= 0 && daq_branch_and_prune.Check();
 }
 
 std::vector<OrientedPair> ParseOrientationPairs(const std::string& text, int num_views) {
@@ -173,6 +173,7 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
                             "\" (log_det or max_margin)"));
   }
   sc.normalize_image_coordinates = options.normalize_image_coordinates;
+  sc.max_frame_condition = options.max_frame_condition;
 
   Timer timer;
   const ProjectiveReconstruction rec = ReadProjectiveReconstructionJson(options.input_path);
@@ -227,7 +228,8 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
                      return pairs;
                    }()},
                   {"calibration_views", sc.calibration_views},
-                  {"normalize_image_coordinates", options.normalize_image_coordinates}};
+                  {"normalize_image_coordinates", options.normalize_image_coordinates},
+                  {"max_frame_condition", options.max_frame_condition}};
   j["read_seconds"] = read_seconds;
   WriteJsonFileAtomically(options.output_path, j);
 
@@ -271,6 +273,9 @@ int RunCalibrateProjective(int argc, char** argv) {
   manager.AddDefaultOption("SelfCalibration.normalize_image_coordinates",
                            &options.normalize_image_coordinates,
                            "normalise image coordinates by the image size first (1/0)");
+  manager.AddDefaultOption("SelfCalibration.max_frame_condition", &options.max_frame_condition,
+                           "whiten the input frame first when its stacked cameras' condition "
+                           "number exceeds this (0: never)");
   AddDaqBranchAndPruneOptions(&manager, &options.daq_branch_and_prune);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {

@@ -31,6 +31,9 @@ struct CalibrateProjectiveOptions {
   std::string calibration_views;
   // Normalise image coordinates by the image size before self-calibration.
   bool normalize_image_coordinates = true;
+  // Whiten the input frame first when its stacked cameras' condition number
+  // exceeds this (SelfCalibrationOptions::max_frame_condition; 0: never).
+  double max_frame_condition = 1e6;
   // The daq_branch_and_prune method's search (--DaqBranchAndPrune.*).
   DaqBranchAndPruneOptions daq_branch_and_prune;
 

@@ -513,5 +513,70 @@ TEST(SelfCalibration, DaqBranchAndPruneRecoversKNoiseFree) {
   EXPECT_STREQ(SelfCalibrationMethodToString(m), "daq_branch_and_prune");
 }
 
+// A badly conditioned input frame (the reconstruction under a 4x4 H of
+// condition ~1e10): the frame is whitened first and every output mapped back,
+// so that each method gives the K of the well-conditioned frame and the same
+// plane at infinity and upgrade, mapped by H; in the well-conditioned frame
+// nothing changes (no conditioning stage).
+TEST(SelfCalibration, ABadlyConditionedInputFrameIsWhitened) {
+  SyntheticSceneOptions options;
+  options.num_views = 5;
+  options.num_points = 100;
+  options.seed = 8300;
+  options.pixel_noise = 0.5;
+  const test::ProjectiveScene ps = test::MakeProjectiveScene(options);
+  Eigen::Matrix4d N;
+  N << 0.9, -0.3, 0.5, 0.2, 0.1, 1.1, -0.4, 0.3, -0.2, 0.4, 0.8, -0.6, 0.3, -0.5, 0.2, 1.2;
+  const Eigen::Matrix4d H = Eigen::Vector4d(1.0, 1e3, 1e6, 1e10).asDiagonal() * N;
+  ASSERT_GT(H.determinant(), 0.0);
+  ProjectiveReconstruction bad = ps.reconstruction;
+  const Eigen::Matrix4d H_inv = H.inverse();
+  for (ProjectiveView& v : bad.views) v.P = v.P * H_inv;
+  for (Eigen::Vector4d& X : bad.points) X = H * X;
+  for (const SelfCalibrationMethod method :
+       {SelfCalibrationMethod::kQuarchStarM, SelfCalibrationMethod::kQuarchMultistart,
+        SelfCalibrationMethod::kDaqBranchAndPrune}) {
+    SCOPED_TRACE(SelfCalibrationMethodToString(method));
+    SelfCalibrationOptions so;
+    so.method = method;
+    const SelfCalibrationResult good = SelfCalibrate(ps.reconstruction, so);
+    ASSERT_TRUE(good.success()) << good.message;
+    for (const auto& stage : good.stages) EXPECT_NE(stage.name, "frame_conditioning");
+    const SelfCalibrationResult r = SelfCalibrate(bad, so);
+    ASSERT_TRUE(r.success()) << r.message;
+    ASSERT_FALSE(r.stages.empty());
+    EXPECT_EQ(r.stages[0].name, "frame_conditioning");
+    EXPECT_LT((r.K - good.K).norm() / good.K.norm(), 1e-6) << r.K << "\n" << good.K;
+    // pi_bad = H^-T pi, and the same sign (positive on the centres).
+    const Eigen::Vector4d expected = (H_inv.transpose() * good.plane_at_infinity).normalized();
+    EXPECT_LT((r.plane_at_infinity - expected).norm(), 1e-6) << r.plane_at_infinity.transpose();
+    // The upgrade maps the input points (metric point ~ H_bad X_bad), and
+    // the metric reconstruction is the same up to a similarity (the metric
+    // frame's gauge follows the initial plane, which is frame-dependent):
+    // the same ratios of distances.
+    ASSERT_EQ(r.metric_points.size(), good.metric_points.size());
+    for (size_t p = 0; p < 5; ++p) {
+      const Eigen::Vector4d Y = r.H * bad.points[p];
+      EXPECT_LT((Y.hnormalized() - r.metric_points[p]).norm(), 1e-6 * (1 + r.metric_points[p].norm()));
+    }
+    const double a = (r.metric_points[0] - r.metric_points[1]).norm();
+    const double b = (good.metric_points[0] - good.metric_points[1]).norm();
+    for (size_t p = 2; p < 20; ++p) {
+      EXPECT_NEAR((r.metric_points[0] - r.metric_points[p]).norm() / a,
+                  (good.metric_points[0] - good.metric_points[p]).norm() / b, 1e-5);
+    }
+    for (size_t i = 0; i < r.metric_decompositions.size(); ++i) {
+      EXPECT_LT((r.metric_decompositions[i].K - good.metric_decompositions[i].K).norm() /
+                    good.K.norm(), 1e-6);
+    }
+  }
+  // With the conditioning off there is no conditioning stage.
+  SelfCalibrationOptions off;
+  off.max_frame_condition = 0;
+  const SelfCalibrationResult r = SelfCalibrate(bad, off);
+  for (const auto& stage : r.stages) EXPECT_NE(stage.name, "frame_conditioning");
+  std::printf("conditioning off: %s\n", r.message.c_str());
+}
+
 }  // namespace
 }  // namespace quarch
