@@ -173,6 +173,9 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
                             "\" (log_det or max_margin)"));
   }
   sc.normalize_image_coordinates = options.normalize_image_coordinates;
+  if (!(options.max_frame_condition >= 0)) {
+    throw InputError("--SelfCalibration.max_frame_condition: must be >= 0 (0: never)");
+  }
   sc.max_frame_condition = options.max_frame_condition;
 
   Timer timer;

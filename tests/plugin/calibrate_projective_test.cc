@@ -135,6 +135,49 @@ TEST_F(CalibrateProjectiveTest, DaqBranchAndPruneFromTheCommandLine) {
   EXPECT_FALSE(fs::exists(dir_ / "daq4.json"));
 }
 
+// A reconstruction in a badly conditioned frame (a 4x4 of condition ~1e10
+// applied to a noise-free one): whitened first, the true K, the plane mapped
+// back to that frame; a negative max_frame_condition is refused.
+TEST_F(CalibrateProjectiveTest, ABadlyConditionedFrameIsWhitened) {
+  ProjectiveReconstruction rec = ProjectiveScene(5, 12);
+  Eigen::Matrix4d N;
+  N << 0.9, -0.3, 0.5, 0.2, 0.1, 1.1, -0.4, 0.3, -0.2, 0.4, 0.8, -0.6, 0.3, -0.5, 0.2, 1.2;
+  const Eigen::Matrix4d G = Eigen::Vector4d(1.0, 1e3, 1e6, 1e10).asDiagonal() * N;
+  const Eigen::Matrix4d G_inv = G.inverse();
+  const fs::path good_in = dir_ / "P.json", bad_in = dir_ / "P_bad.json";
+  WriteProjectiveReconstructionJson(good_in.string(), rec);
+  for (ProjectiveView& v : rec.views) v.P = v.P * G_inv;
+  for (Eigen::Vector4d& X : rec.points) X = G * X;
+  WriteProjectiveReconstructionJson(bad_in.string(), rec);
+  auto run = [&](const fs::path& in, const std::string& name, const std::string& flags) {
+    return RunQuarch("calibrate_projective --input_path " + in.string() + " --output_path " +
+                     (dir_ / name).string() + flags);
+  };
+  CommandResult r = run(good_in, "good.json", "");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  r = run(bad_in, "bad.json", "");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const nlohmann::json good = ReadJsonFile((dir_ / "good.json").string());
+  const nlohmann::json bad = ReadJsonFile((dir_ / "bad.json").string());
+  EXPECT_EQ(bad["stages"][0]["name"], "frame_conditioning");
+  EXPECT_NE(good["stages"][0]["name"], "frame_conditioning");
+  EXPECT_NEAR(bad["K"][0][0].get<double>(), 300.0, 1e-4);
+  EXPECT_NEAR(bad["K"][1][1].get<double>(), good["K"][1][1].get<double>(), 1e-4);
+  Eigen::Vector4d pg, pb;
+  for (int k = 0; k < 4; ++k) {
+    pg(k) = good["plane_at_infinity"][k].get<double>();
+    pb(k) = bad["plane_at_infinity"][k].get<double>();
+  }
+  EXPECT_LT((pb - (G_inv.transpose() * pg).normalized()).norm(), 1e-6) << pb.transpose();
+  EXPECT_EQ(bad["options"]["max_frame_condition"].get<double>(), 1e6);
+
+  r = run(bad_in, "off.json", " --SelfCalibration.max_frame_condition -1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("ERROR: --SelfCalibration.max_frame_condition"), std::string::npos)
+      << r.output;
+  EXPECT_FALSE(fs::exists(dir_ / "off.json"));
+}
+
 TEST_F(CalibrateProjectiveTest, BadInputIsAOneLineErrorAndExitOne) {
   // Missing input.
   CommandResult r = RunQuarch("calibrate_projective --input_path " + (dir_ / "none.json").string() +
