@@ -11,6 +11,8 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "calib/metric_bundle_adjustment.h"
 #include "calib/util/check.h"
@@ -45,6 +47,24 @@ class SelfCalibratorTest : public test::TestDirFixture {
     options.principal_point_y = 118.0;
     options.seed = seed;
     return GenerateSyntheticScene(options);
+  }
+
+  // Runs self_calibrator on `db` with --write_to_database 1 and `flags`, and
+  // expects a refusal: exit 1, an error line holding every one of `needles`,
+  // the database byte-for-byte as it was, no backup and no model.
+  void ExpectRefused(const fs::path& db, const std::string& flags,
+                     const std::vector<std::string>& needles) {
+    const std::string bytes = FileBytes(db);
+    const fs::path out = dir_ / "refused";
+    const CommandResult r =
+        RunQuarch("self_calibrator --database_path " + db.string() + " --output_path " +
+                  out.string() + " --write_to_database 1 " + flags);
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    const std::string error = ErrorLine(r.output);
+    for (const std::string& n : needles) EXPECT_NE(error.find(n), std::string::npos) << r.output;
+    EXPECT_EQ(FileBytes(db), bytes);
+    EXPECT_FALSE(fs::exists(db.string() + ".bak"));
+    EXPECT_FALSE(fs::exists(out / "cameras.bin"));
   }
 
   // A database whose camera is COLMAP's default guess (no EXIF).
@@ -301,49 +321,23 @@ TEST_F(SelfCalibratorTest, SecondCameraIsRefusedUnlessChosen) {
 
 // A self-calibrated K outside the plausibility bounds is refused before the
 // metric BA, the database untouched. Here the bounds are set so that the
-// scene's own camera (fy / fx 1.02) is outside them.
+// scene's own camera (fy / fx 1.02) is outside them. Bounds that admit no
+// camera are invalid options.
 TEST_F(SelfCalibratorTest, ImplausibleCameraIsRefused) {
   const fs::path db = Database(Scene(6, 0.0, 37), "implausible.db");
-  const std::string bytes = FileBytes(db);
-  const fs::path out = dir_ / "m";
-  const CommandResult r = RunQuarch(
-      "self_calibrator --database_path " + db.string() + " --output_path " + out.string() +
-      " --write_to_database 1 --SelfCalibration.max_aspect_ratio 1.01 "
-      "--SelfCalibration.max_relative_skew 0.05");
-  EXPECT_EQ(r.exit_code, 1) << r.output;
-  const std::string error = ErrorLine(r.output);
-  EXPECT_NE(error.find("no plausible camera"), std::string::npos) << r.output;
-  EXPECT_NE(error.find("--SelfCalibration.max_aspect_ratio"), std::string::npos) << r.output;
-  EXPECT_EQ(FileBytes(db), bytes);
-  EXPECT_FALSE(fs::exists(db.string() + ".bak"));
-  EXPECT_FALSE(fs::exists(out / "cameras.bin"));
-
-  // Bounds that admit no camera are invalid options.
-  const CommandResult invalid = RunQuarch(
-      "self_calibrator --database_path " + db.string() + " --output_path " + out.string() +
-      " --SelfCalibration.max_aspect_ratio 0.9");
-  EXPECT_EQ(invalid.exit_code, 1) << invalid.output;
-  EXPECT_NE(ErrorLine(invalid.output).find("invalid options"), std::string::npos)
-      << invalid.output;
-  EXPECT_EQ(FileBytes(db), bytes);
+  ExpectRefused(db, "--SelfCalibration.max_aspect_ratio 1.01 --SelfCalibration.max_relative_skew 0.05",
+                {"no plausible camera", "--SelfCalibration.max_aspect_ratio"});
+  ExpectRefused(db, "--SelfCalibration.max_aspect_ratio 0.9", {"invalid options"});
 }
 
 // The DAQ search's bounds exclude the camera (fx 420 px is 1.64 normalised):
 // refused with the options that set them, the database untouched.
 TEST_F(SelfCalibratorTest, DaqBoundsExcludingTheCameraAreNamed) {
   const fs::path db = Database(Scene(6, 0.0, 38), "daq_bounds.db");
-  const std::string bytes = FileBytes(db);
-  const CommandResult r = RunQuarch(
-      "self_calibrator --database_path " + db.string() + " --output_path " +
-      (dir_ / "m").string() +
-      " --write_to_database 1 --SelfCalibration.method daq_branch_and_prune "
-      "--DaqBranchAndPrune.focal_min 2 --DaqBranchAndPrune.focal_max 3");
-  EXPECT_EQ(r.exit_code, 1) << r.output;
-  const std::string error = ErrorLine(r.output);
-  EXPECT_NE(error.find("self-calibration failed"), std::string::npos) << r.output;
-  EXPECT_NE(error.find("--DaqBranchAndPrune.focal_min"), std::string::npos) << r.output;
-  EXPECT_EQ(FileBytes(db), bytes);
-  EXPECT_FALSE(fs::exists(dir_ / "m" / "cameras.bin"));
+  ExpectRefused(db,
+                "--SelfCalibration.method daq_branch_and_prune --DaqBranchAndPrune.focal_min 2 "
+                "--DaqBranchAndPrune.focal_max 3",
+                {"self-calibration failed", "--DaqBranchAndPrune.focal_min"});
 }
 
 // A fisheye camera model in the database: refused in auto mode (the output
@@ -353,17 +347,7 @@ TEST_F(SelfCalibratorTest, FisheyeDatabaseCameraIsRefusedInAutoMode) {
   SyntheticDatabaseOptions options;
   options.camera_model = "OPENCV_FISHEYE";
   const fs::path db = Database(Scene(7, 0.0, 39), "fisheye.db", options);
-  const std::string bytes = FileBytes(db);
-  const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
-                                    " --output_path " + (dir_ / "m").string() +
-                                    " --write_to_database 1");
-  EXPECT_EQ(r.exit_code, 1) << r.output;
-  const std::string error = ErrorLine(r.output);
-  EXPECT_NE(error.find("OPENCV_FISHEYE, a fisheye model"), std::string::npos) << r.output;
-  EXPECT_NE(error.find("--SelfCalibration.camera_model"), std::string::npos) << r.output;
-  EXPECT_EQ(FileBytes(db), bytes);
-  EXPECT_FALSE(fs::exists(dir_ / "m" / "cameras.bin"));
-
+  ExpectRefused(db, "", {"OPENCV_FISHEYE, a fisheye model", "--SelfCalibration.camera_model"});
   const CommandResult anyway = RunQuarch("self_calibrator --database_path " + db.string() +
                                          " --output_path " + (dir_ / "m2").string() +
                                          " --SelfCalibration.camera_model PINHOLE");
