@@ -172,7 +172,7 @@ SelfCalibrationResult SelfCalibrate(const ProjectiveReconstruction& rec,
   plane_back(&r.plane_at_infinity);
   plane_back(&r.initial_plane);
   for (MultistartCandidate& c : r.multistart_candidates) plane_back(&c.plane);
-  r.H = r.H * Hc;
+  if (r.success()) r.H = r.H * Hc;  // (only a success's H is an upgrade)
   r.stages.insert(r.stages.begin(),
                   {"frame_conditioning", timer.ElapsedSeconds() - r.total_seconds,
                    StrCat("the input frame's stacked cameras have condition number ", condition,
