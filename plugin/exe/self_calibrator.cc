@@ -87,6 +87,15 @@ void CheckTwoViewDegeneracy(const DatabaseContents& db, int64_t camera_id,
 OutputCameraModel ResolveOutputCameraModel(const std::string& requested, int database_model_id) {
   if (requested != "auto") return {requested, {}};
   const CameraModelInfo* info = FindCameraModel(database_model_id);
+  if (info != nullptr && (info->name.find("FISHEYE") != std::string::npos || info->name == "FOV")) {
+    // The projective front end and the self-calibration need perspective
+    // images (a pinhole camera with mild distortion, refined in the metric
+    // BA); a fisheye lens's images are not, and no output model here is one.
+    throw InputError(StrCat(
+        "the database camera is ", info->name,
+        ", a fisheye model: quarch self-calibrates perspective cameras (pinhole with mild "
+        "distortion); pass --SelfCalibration.camera_model OPENCV to try anyway"));
+  }
   if (info == nullptr || info->extra_params_idxs.empty()) return {"PINHOLE", {}};
   // OPENCV's extra parameters: k1, k2, p1, p2. (All free for OPENCV and the
   // others: tangential terms correlate with the principal point, so they are
@@ -216,17 +225,6 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   report["camera_id"] = db_report.camera_id;
   report["image_size"] = {{"width", input.width}, {"height", input.height}};
   report["num_database_images"] = db.images.size();
-  const std::string db_model_name = CameraModelIdToName(db_camera.model_id);
-  if (options.camera_model == "auto" && (db_model_name.find("FISHEYE") != std::string::npos ||
-                                         db_model_name == "FOV")) {
-    // The projective front end and the self-calibration need perspective
-    // images (a pinhole camera with mild distortion, refined in the metric
-    // BA); a fisheye lens's images are not, and no output model here is one.
-    throw InputError(StrCat(
-        "the database camera ", db_report.camera_id, " is ", db_model_name,
-        ", a fisheye model: quarch self-calibrates perspective cameras (pinhole with mild "
-        "distortion); pass --SelfCalibration.camera_model OPENCV to try anyway"));
-  }
   const OutputCameraModel output_camera =
       ResolveOutputCameraModel(options.camera_model, db_camera.model_id);
   const std::string& camera_model = output_camera.name;

@@ -58,7 +58,7 @@ struct SelfCalibratorOptions {
   // these four that keeps both focal lengths, with the database model's
   // distortion terms free and the others held at 0 (SIMPLE_RADIAL, COLMAP's
   // default: k1; RADIAL: k1, k2; any other model with distortion: k1, k2,
-  // p1, p2). See ResolveOutputCameraModel.
+  // p1, p2); a fisheye database model is refused. See ResolveOutputCameraModel.
   std::string camera_model = "auto";
   // Orientation prior: "view_graph" (maximum spanning tree on inlier
   // counts, default) or "consecutive" (consecutive registered views in the
@@ -115,7 +115,8 @@ struct SelfCalibratorOptions {
 
 // The output camera for `requested` (SelfCalibratorOptions::camera_model) and
 // the database camera's COLMAP model id: `requested` itself (all its
-// distortion terms free) unless it is "auto" (see camera_model).
+// distortion terms free) unless it is "auto" (see camera_model). "auto"
+// with a fisheye database model (*FISHEYE*, FOV) throws InputError.
 struct OutputCameraModel {
   std::string name;  // PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV
   // Distortion parameters held at 0 (MetricBundleAdjustmentOptions::

@@ -139,6 +139,10 @@ TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
   EXPECT_TRUE(resolve("auto", "OPENCV").fixed_distortion_params.empty());
   EXPECT_EQ(resolve("auto", "SIMPLE_PINHOLE").name, "PINHOLE");
   EXPECT_EQ(resolve("RADIAL", "PINHOLE").name, "RADIAL");
+  EXPECT_THROW(resolve("auto", "OPENCV_FISHEYE"), InputError);
+  EXPECT_THROW(resolve("auto", "FOV"), InputError);
+  EXPECT_THROW(resolve("auto", "SIMPLE_FISHEYE"), InputError);  // no distortion terms
+  EXPECT_EQ(resolve("OPENCV", "OPENCV_FISHEYE").name, "OPENCV");
   EXPECT_TRUE(resolve("OPENCV", "SIMPLE_RADIAL").fixed_distortion_params.empty());
 
   const fs::path out = dir_ / "auto";
