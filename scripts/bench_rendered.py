@@ -81,7 +81,7 @@ def outcome(row, Kgt, tolerance):
     return ("calibrated" if focal <= tolerance else "wrong"), focal, pp, None
 
 
-def main():
+def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--scenes", type=int, default=8)
     p.add_argument("--seed", type=int, default=1)
@@ -98,7 +98,11 @@ def main():
     p.add_argument("--supersampling", type=int, default=2)
     p.add_argument("--build_dir", default=os.environ.get("QUARCH_BUILD_DIR", str(ROOT / "build")))
     p.add_argument("--keep", action="store_true", help="keep each scene's images and databases")
-    args = p.parse_args()
+    return p.parse_args(argv)
+
+
+def main():
+    args = parse_args()
     if args.scenes < 1 or args.views_range[0] < 3 or args.tolerance <= 0:
         sys.exit("ERROR: --scenes >= 1, --views_range from 3 and --tolerance > 0")
     methods = [m for m in args.methods.split(",") if m]

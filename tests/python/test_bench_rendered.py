@@ -51,7 +51,5 @@ def test_one_seeded_scene(tmp_path):
     sys.path.insert(0, str(REPO / "scripts"))
     import bench_rendered
 
-    class Args:
-        focal_range, aspect_range, pp_offset, views_range = (0.6, 2.2), (0.95, 1.05), 0.08, (5, 5)
-
-    assert bench_rendered.draw_camera(5, 0, Args) == row["camera"]
+    again = bench_rendered.parse_args(["--views_range", "5,5"])
+    assert bench_rendered.draw_camera(5, 0, again) == row["camera"]
