@@ -113,7 +113,8 @@ bool SelfCalibratorOptions::Check() const {
          (orientation_prior == "view_graph" || orientation_prior == "consecutive") &&
          max_degenerate_pair_fraction >= 0 && min_rotation_deg >= 0 && retry_calibration_views >= 0 &&
          retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 &&
-         max_aspect_ratio >= 1 && max_relative_skew >= 0 && projective.Check() &&
+         max_aspect_ratio >= 1 && max_relative_skew >= 0 && min_kept_observation_fraction <= 1 &&
+         projective.Check() &&
          metric_ba.Check() && metric_registration.Check() && daq_branch_and_prune.Check();
 }
 
@@ -194,6 +195,22 @@ std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
       " %; --SelfCalibration.max_intrinsics_relative_stddev): the motion is close to critical "
       "for self-calibration, e.g. a level orbit or rotations about one axis; add views from "
       "other heights or tilts");
+}
+
+std::string KeptObservationsRefusal(const MetricBundleAdjustmentSummary& summary,
+                                    double min_kept_fraction) {
+  if (!(min_kept_fraction > 0) || summary.num_observations_input <= 0) return "";
+  const double kept =
+      static_cast<double>(summary.num_observations_kept) / summary.num_observations_input;
+  if (kept >= min_kept_fraction) return "";
+  return StrCat("the self-calibrated camera does not explain the images: the metric bundle "
+                "adjustment kept only ", summary.num_observations_kept, " of ",
+                summary.num_observations_input, " observations (", 100.0 * kept,
+                " %, fewer than ", 100.0 * min_kept_fraction,
+                " %; --SelfCalibration.min_kept_observation_fraction), the rest too far from "
+                "their points or behind their camera; the images do not determine the camera, "
+                "e.g. too narrow a field of view, or the self-calibration found a wrong one "
+                "(try another --SelfCalibration.method)");
 }
 
 SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
@@ -631,6 +648,11 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   log << ba_summary.Summary() << "\n";
   timings["metric_bundle_adjustment"] = timer.ElapsedSeconds();
   if (!ba_ok) throw InputError(StrCat("metric bundle adjustment failed: ", ba_summary.message));
+  {
+    const std::string refusal =
+        KeptObservationsRefusal(ba_summary, options.min_kept_observation_fraction);
+    if (!refusal.empty()) throw InputError(refusal);
+  }
 
   // How well the images determine the camera (calib/intrinsics_covariance.h):
   // a (nearly) critical motion, e.g. a level orbit, leaves a direction of
@@ -735,7 +757,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                        {"backup", options.backup},
                        {"max_degenerate_pair_fraction", options.max_degenerate_pair_fraction},
                        {"min_rotation_deg", options.min_rotation_deg},
-                       {"max_intrinsics_relative_stddev", options.max_intrinsics_relative_stddev}};
+                       {"max_intrinsics_relative_stddev", options.max_intrinsics_relative_stddev},
+                       {"min_kept_observation_fraction", options.min_kept_observation_fraction}};
   WriteJsonFileAtomically((std::filesystem::path(options.output_path) / "report.json").string(),
                           report);
 
@@ -806,6 +829,11 @@ int RunSelfCalibrator(int argc, char** argv) {
                            "refuse when a focal length's or the principal point's standard "
                            "deviation after the metric BA exceeds this fraction of the focal "
                            "length (critical motion, e.g. a level orbit; <= 0: no check)");
+  manager.AddDefaultOption("SelfCalibration.min_kept_observation_fraction",
+                           &options.min_kept_observation_fraction,
+                           "refuse when the metric BA keeps fewer than this fraction of its "
+                           "observations (the camera does not explain the images; <= 0: no "
+                           "check)");
   manager.AddDefaultOption("SelfCalibration.retry_calibration_views",
                            &options.retry_calibration_views,
                            "retry on windows of this many views of the registration order when "

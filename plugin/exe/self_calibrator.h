@@ -85,6 +85,14 @@ struct SelfCalibratorOptions {
   // poses and points do not determine them). <= 0: no check (the deviations
   // are still reported).
   double max_intrinsics_relative_stddev = 0.02;
+  // The camera is refused when the metric BA keeps fewer than this fraction
+  // of its input observations (the rest removed as outliers, behind their
+  // camera or on points left with one view): the self-calibrated camera does
+  // not explain the images, and the BA has wandered to a model that fits
+  // what it kept (a 16-view telephoto render, session 34: 66 % kept, the
+  // focal length 7 % off with a standard deviation of 0.2 %). Good runs keep
+  // 99.7-99.99 % (the strecha sequences, the demo). 0: no check.
+  double min_kept_observation_fraction = 0.9;
   // When the self-calibration fails, its K is implausible (IsPlausibleK), or
   // fewer than retry_min_agreeing_fraction of the upgraded views agree with
   // it (calib/metric_registration.h: ViewAgreesWithK), retry with the plane
@@ -145,6 +153,12 @@ std::vector<std::pair<int, int>> MaximumSpanningTree(
 std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
                                          const std::vector<std::string>& param_names,
                                          double max_relative_stddev);
+
+// Why the camera is refused after the metric BA for the observations it
+// removed, or "" when it is not (SelfCalibratorOptions::
+// min_kept_observation_fraction; <= 0: never).
+std::string KeptObservationsRefusal(const MetricBundleAdjustmentSummary& summary,
+                                    double min_kept_fraction);
 
 // Throws InputError with a one-line message on bad input or a failed stage.
 SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,

@@ -344,6 +344,22 @@ TEST_F(SelfCalibratorTest, DaqBoundsExcludingTheCameraAreNamed) {
                 {"self-calibration failed", "--DaqBranchAndPrune.focal_min"});
 }
 
+// A metric BA that keeps too few of its observations is refused, the
+// database untouched. Here an outlier threshold below the pixel noise makes
+// it remove most of them; the same scene calibrates with the check off.
+TEST_F(SelfCalibratorTest, MetricBundleAdjustmentKeepingFewObservationsIsRefused) {
+  const fs::path db = Database(Scene(6, 0.5, 40), "few_kept.db");
+  const std::string tight = "--MetricBundleAdjustment.outlier_threshold_px 0.5";
+  ExpectRefused(db, tight,
+                {"does not explain the images", "--SelfCalibration.min_kept_observation_fraction"});
+  const CommandResult unchecked =
+      RunQuarch("self_calibrator --database_path " + db.string() + " --output_path " +
+                (dir_ / "unchecked").string() + " " + tight +
+                " --SelfCalibration.min_kept_observation_fraction 0");
+  EXPECT_EQ(unchecked.exit_code, 0) << unchecked.output;
+  ExpectRefused(db, "--SelfCalibration.min_kept_observation_fraction 1.5", {"invalid options"});
+}
+
 // A fisheye camera model in the database: refused in auto mode (the output
 // would be a perspective model), the database untouched; an explicit output
 // model runs anyway.
@@ -451,6 +467,21 @@ TEST(IntrinsicsUncertaintyRefusal, RefusesAnUndeterminedOrUnknownUncertainty) {
   EXPECT_NE(why.find("could not tell"), std::string::npos) << why;
   EXPECT_NE(why.find(cov.message), std::string::npos) << why;
   EXPECT_EQ(IntrinsicsUncertaintyRefusal(cov, names, 0.0), "");
+}
+
+TEST(KeptObservationsRefusal, RefusesBelowTheFraction) {
+  MetricBundleAdjustmentSummary summary;
+  summary.num_observations_input = 43306;
+  summary.num_observations_kept = 43282;
+  EXPECT_EQ(KeptObservationsRefusal(summary, 0.9), "");
+  summary.num_observations_kept = 28675;
+  const std::string why = KeptObservationsRefusal(summary, 0.9);
+  EXPECT_NE(why.find("28675 of 43306"), std::string::npos) << why;
+  EXPECT_NE(why.find("fewer than 90 %"), std::string::npos) << why;
+  // The check off, or no observations to count.
+  EXPECT_EQ(KeptObservationsRefusal(summary, 0.0), "");
+  summary.num_observations_input = 0;
+  EXPECT_EQ(KeptObservationsRefusal(summary, 0.9), "");
 }
 
 TEST(MaximumSpanningTree, KeepsTheHeaviestEdges) {
