@@ -31,6 +31,8 @@
 //   feasibility margin is below -M; default the library's)
 //   [--daq_max_boxes_without_improvement N] (the DAQ search's stall stop;
 //   default the library's)
+//   [--daq_retry_focal_max F] (the DAQ search's second search when the first
+//   finds no DAQ or one at its bounds; default the library's, 0: none)
 //   [--protocol quarch|daq] (daq: the DAQ paper's scenes, UseDaqPaperProtocol;
 //   the JSON's daq_success_rate is that paper's criterion, focal lengths and
 //   principal point within 20 % and |skew| < 20 px, for every protocol)
@@ -122,6 +124,7 @@ int Run(int argc, char** argv) {
   double daq_min_box_width = DaqBranchAndPruneOptions().min_box_width;
   double daq_prune_margin = DaqBranchAndPruneOptions().prune_margin;
   int daq_max_boxes_without_improvement = DaqBranchAndPruneOptions().max_boxes_without_improvement;
+  double daq_retry_focal_max = SelfCalibrationOptions().daq_retry_focal_max;
   for (int a = 1; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
     if (k == "--views") {
@@ -156,6 +159,8 @@ int Run(int argc, char** argv) {
       daq_prune_margin = std::stod(v);
     } else if (k == "--daq_max_boxes_without_improvement") {
       daq_max_boxes_without_improvement = std::stoi(v);
+    } else if (k == "--daq_retry_focal_max") {
+      daq_retry_focal_max = std::stod(v);
     } else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -176,6 +181,7 @@ int Run(int argc, char** argv) {
     o.daq_branch_and_prune.min_box_width = daq_min_box_width;
     o.daq_branch_and_prune.prune_margin = daq_prune_margin;
     o.daq_branch_and_prune.max_boxes_without_improvement = daq_max_boxes_without_improvement;
+    o.daq_retry_focal_max = daq_retry_focal_max;
     ms.push_back(o);
   }
   const bool any_daq = std::any_of(ms.begin(), ms.end(), [](const SelfCalibrationOptions& o) {

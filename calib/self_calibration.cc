@@ -95,7 +95,7 @@ bool IsPlausibleK(const Eigen::Matrix3d& K, const SelfCalibrationOptions& option
 
 bool SelfCalibrationOptions::Check() const {
   return multistart_max_relative_skew >= 0 && multistart_max_aspect_ratio >= 1 &&
-         max_frame_condition >= 0 &&
+         max_frame_condition >= 0 && !std::isnan(daq_retry_focal_max) &&
          multistart_chirality_slack >= 0 &&
          sign_correction.Check() && quarch_plane.Check() && lm.Check() && constrained_lm.Check() &&
          daq_branch_and_prune.Check();
@@ -314,7 +314,21 @@ SelfCalibrationResult SelfCalibrateInFrame(const ProjectiveReconstruction& rec,
     plane0 = daq.plane_at_infinity;
   } else if (daq_method) {
     daq = BranchAndPruneDaq(subset(Pc), options.daq_branch_and_prune);
-    plane_message = StrCat("branch-and-prune DAQ search: ",
+    std::string widened;
+    const double focal_max = options.daq_branch_and_prune.bounds.focal_max;
+    if ((daq.status == DaqBranchAndPruneStatus::kNoFeasibleBox || (daq.has_K && daq.at_bounds)) &&
+        options.daq_retry_focal_max > focal_max) {
+      // Once more with room for a narrower field of view (see
+      // daq_retry_focal_max); the second search's result stands.
+      DaqBranchAndPruneOptions wider = options.daq_branch_and_prune;
+      wider.bounds.focal_max = options.daq_retry_focal_max;
+      widened = StrCat("within focal_max ", focal_max, ": ",
+                       DaqBranchAndPruneStatusToString(daq.status),
+                       daq.at_bounds ? " at the bounds" : "", "; searched again to focal_max ",
+                       wider.bounds.focal_max, " (daq_retry_focal_max): ");
+      daq = BranchAndPruneDaq(subset(Pc), wider);
+    }
+    plane_message = StrCat("branch-and-prune DAQ search: ", widened,
                            DaqBranchAndPruneStatusToString(daq.status), ": ", daq.message, "; ",
                            daq.boxes_evaluated, " boxes (", daq.boxes_discarded, " discarded; the "
                            "result's found by box ", daq.boxes_at_result, "), ",

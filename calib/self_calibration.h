@@ -162,6 +162,14 @@ struct SelfCalibrationOptions {
   // when normalize_image_coordinates, as the default bounds assume), the
   // chirality LMIs, its tolerances and budget.
   DaqBranchAndPruneOptions daq_branch_and_prune;
+  // daq_branch_and_prune (beyond the paper, which assumes bounds are given):
+  // when the search finds no DAQ within the bounds (NO_FEASIBLE_BOX) or its
+  // DIAC is at them, it is run once more with bounds.focal_max raised to
+  // this, for a camera of narrower field of view than the bounds admit (a
+  // telephoto lens: the default focal_max 3 is a horizontal field of view of
+  // ~22 degrees at 4:3). The stage's message says so. <= bounds.focal_max:
+  // no second search.
+  double daq_retry_focal_max = 10.0;  // default 10
   bool Check() const;
 };
 

@@ -21,7 +21,8 @@ bool CalibrateProjectiveOptions::Check() const {
          SelfCalibrationMethodFromString(method, &m) &&
          (quarch_sdp == "log_det" || quarch_sdp == "max_margin") &&
          (orientation_prior == "consecutive" || orientation_prior == "view_graph") &&
-         max_frame_condition >= 0 && daq_branch_and_prune.Check();
+         max_frame_condition >= 0 && daq_branch_and_prune.Check() &&
+         !std::isnan(daq_retry_focal_max);
 }
 
 std::vector<OrientedPair> ParseOrientationPairs(const std::string& text, int num_views) {
@@ -164,6 +165,7 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
                      "min_box_width > 0, max_boxes >= 1, max_boxes_without_improvement >= 0)");
   }
   sc.daq_branch_and_prune = options.daq_branch_and_prune;
+  sc.daq_retry_focal_max = options.daq_retry_focal_max;
   if (options.quarch_sdp == "log_det") {
     sc.quarch_sdp = QuarchPlaneSdp::kLogDet;
   } else if (options.quarch_sdp == "max_margin") {
@@ -232,7 +234,8 @@ SelfCalibrationResult RunCalibrateProjectiveImpl(const CalibrateProjectiveOption
                    }()},
                   {"calibration_views", sc.calibration_views},
                   {"normalize_image_coordinates", options.normalize_image_coordinates},
-                  {"max_frame_condition", options.max_frame_condition}};
+                  {"max_frame_condition", options.max_frame_condition},
+                  {"daq_retry_focal_max", options.daq_retry_focal_max}};
   j["read_seconds"] = read_seconds;
   WriteJsonFileAtomically(options.output_path, j);
 
@@ -279,7 +282,8 @@ int RunCalibrateProjective(int argc, char** argv) {
   manager.AddDefaultOption("SelfCalibration.max_frame_condition", &options.max_frame_condition,
                            "whiten the input frame first when its stacked cameras' condition "
                            "number exceeds this (0: never)");
-  AddDaqBranchAndPruneOptions(&manager, &options.daq_branch_and_prune);
+  AddDaqBranchAndPruneOptions(&manager, &options.daq_branch_and_prune,
+                              &options.daq_retry_focal_max);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {
     const SelfCalibrationResult result = RunCalibrateProjectiveImpl(options, std::cout);

@@ -34,8 +34,11 @@ struct CalibrateProjectiveOptions {
   // Whiten the input frame first when its stacked cameras' condition number
   // exceeds this (SelfCalibrationOptions::max_frame_condition; 0: never).
   double max_frame_condition = 1e6;
-  // The daq_branch_and_prune method's search (--DaqBranchAndPrune.*).
+  // The daq_branch_and_prune method's search (--DaqBranchAndPrune.*), and
+  // the focal_max of its second search (SelfCalibrationOptions::
+  // daq_retry_focal_max).
   DaqBranchAndPruneOptions daq_branch_and_prune;
+  double daq_retry_focal_max = 10.0;
 
   bool Check() const;
 };

@@ -115,10 +115,12 @@ bool SelfCalibratorOptions::Check() const {
          retry_min_agreeing_fraction >= 0 && retry_min_agreeing_fraction <= 1 &&
          max_aspect_ratio >= 1 && max_relative_skew >= 0 && min_kept_observation_fraction <= 1 &&
          projective.Check() &&
-         metric_ba.Check() && metric_registration.Check() && daq_branch_and_prune.Check();
+         metric_ba.Check() && metric_registration.Check() && daq_branch_and_prune.Check() &&
+         !std::isnan(daq_retry_focal_max);
 }
 
-void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOptions* options) {
+void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOptions* options,
+                                 double* retry_focal_max) {
   manager->AddDefaultOption("DaqBranchAndPrune.use_chirality", &options->use_chirality,
                             "add Omega >= 0 and the chirality LMIs (13) (consecutive views under "
                             "90 degrees apart; the paper's variant B) (1/0)");
@@ -127,6 +129,10 @@ void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOption
                             "((width + height) / 2))");
   manager->AddDefaultOption("DaqBranchAndPrune.focal_max", &options->bounds.focal_max,
                             "largest fx, fy searched (normalised)");
+  manager->AddDefaultOption("DaqBranchAndPrune.retry_focal_max", retry_focal_max,
+                            "when no DAQ is found within the bounds or the one found is at them, "
+                            "search again with focal_max raised to this (telephoto lenses; <= "
+                            "focal_max: no second search)");
   manager->AddDefaultOption("DaqBranchAndPrune.skew_max", &options->bounds.skew_max,
                             "largest |skew| searched (normalised)");
   manager->AddDefaultOption("DaqBranchAndPrune.principal_point_max",
@@ -280,6 +286,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     throw InputError(StrCat("--SelfCalibration.method: unknown method \"", options.method, "\""));
   }
   sc.daq_branch_and_prune = options.daq_branch_and_prune;
+  sc.daq_retry_focal_max = options.daq_retry_focal_max;
   sc.multistart_max_aspect_ratio = options.max_aspect_ratio;
   sc.multistart_max_relative_skew = options.max_relative_skew;
   std::map<int64_t, int> view_of_image;
@@ -523,8 +530,9 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     throw InputError(StrCat("self-calibration failed (",
                             SelfCalibrationStatusToString(calibration.status),
                             "): ", calibration.message,
-                            daq_bounds ? "; --DaqBranchAndPrune.focal_min, focal_max, skew_max "
-                                         "and principal_point_max set the bounds"
+                            daq_bounds ? "; --DaqBranchAndPrune.focal_min, focal_max, skew_max, "
+                                         "principal_point_max and retry_focal_max set the "
+                                         "bounds"
                                        : ""));
   }
   result.K_self_calibrated = calibration.K;
@@ -758,7 +766,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                        {"max_degenerate_pair_fraction", options.max_degenerate_pair_fraction},
                        {"min_rotation_deg", options.min_rotation_deg},
                        {"max_intrinsics_relative_stddev", options.max_intrinsics_relative_stddev},
-                       {"min_kept_observation_fraction", options.min_kept_observation_fraction}};
+                       {"min_kept_observation_fraction", options.min_kept_observation_fraction},
+                       {"daq_retry_focal_max", options.daq_retry_focal_max}};
   WriteJsonFileAtomically((std::filesystem::path(options.output_path) / "report.json").string(),
                           report);
 
@@ -873,7 +882,8 @@ int RunSelfCalibrator(int argc, char** argv) {
                            &options.metric_ba.warmup_min_rms_px,
                            "the initial RMS reprojection error above which the warm-up runs, px");
   AddProjectiveBundleAdjustmentOptions(&manager, &options.projective.bundle_adjustment);
-  AddDaqBranchAndPruneOptions(&manager, &options.daq_branch_and_prune);
+  AddDaqBranchAndPruneOptions(&manager, &options.daq_branch_and_prune,
+                              &options.daq_retry_focal_max);
   if (!manager.Parse(argc, argv)) return manager.exit_code();
   return RunCommandBody([&] {
     RunSelfCalibratorImpl(options, std::cerr);

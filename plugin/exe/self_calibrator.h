@@ -39,8 +39,10 @@ class OptionManager;
 // The --DaqBranchAndPrune.* options of self_calibrator and
 // calibrate_projective (the daq_branch_and_prune method): the bounds on the
 // intrinsics (normalised image coordinates), the chirality LMIs, the
-// resolution and the box budget.
-void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOptions* options);
+// resolution and the box budget; and the focal_max of the second search
+// (SelfCalibrationOptions::daq_retry_focal_max).
+void AddDaqBranchAndPruneOptions(OptionManager* manager, DaqBranchAndPruneOptions* options,
+                                 double* retry_focal_max);
 
 struct SelfCalibratorOptions {
   std::string database_path;  // required
@@ -115,8 +117,11 @@ struct SelfCalibratorOptions {
   // before the metric BA (calib/metric_registration.h).
   MetricRegistrationOptions metric_registration;
   MetricBundleAdjustmentOptions metric_ba;
-  // The daq_branch_and_prune method's search (--DaqBranchAndPrune.*).
+  // The daq_branch_and_prune method's search (--DaqBranchAndPrune.*), and
+  // the focal_max of its second search when the first finds no DAQ or one at
+  // its bounds (SelfCalibrationOptions::daq_retry_focal_max).
   DaqBranchAndPruneOptions daq_branch_and_prune;
+  double daq_retry_focal_max = 10.0;
 
   bool Check() const;
 };

@@ -513,6 +513,38 @@ TEST(SelfCalibration, DaqBranchAndPruneRecoversKNoiseFree) {
   EXPECT_STREQ(SelfCalibrationMethodToString(m), "daq_branch_and_prune");
 }
 
+// A camera beyond the default bounds (fx 900 px on 256 x 256, 3.5
+// normalised: a telephoto lens): the first search finds no DAQ within
+// focal_max 3, the second, to daq_retry_focal_max, recovers K; without the
+// second search the camera is not found.
+TEST(SelfCalibration, DaqSearchesAgainForANarrowFieldOfView) {
+  SyntheticSceneOptions options;
+  options.num_views = 5;
+  options.num_points = 100;
+  options.seed = 8250;
+  options.focal_length = 900.0;
+  const test::ProjectiveScene ps = test::MakeProjectiveScene(options);
+  SelfCalibrationOptions so;
+  so.method = SelfCalibrationMethod::kDaqBranchAndPrune;
+  const SelfCalibrationResult r = SelfCalibrate(ps.reconstruction, so);
+  ASSERT_TRUE(r.success()) << r.message;
+  EXPECT_LT((r.K - ps.scene.K).norm() / ps.scene.K.norm(), 1e-6) << r.K;
+  ASSERT_GE(r.stages.size(), 2u);
+  EXPECT_NE(r.stages[1].message.find("searched again to focal_max 10"), std::string::npos)
+      << r.stages[1].message;
+  so.daq_retry_focal_max = 0.0;
+  const SelfCalibrationResult off = SelfCalibrate(ps.reconstruction, so);
+  EXPECT_FALSE(off.success());
+  EXPECT_EQ(off.message.find("searched again"), std::string::npos) << off.message;
+  // A camera within the default bounds: one search, as before.
+  options.focal_length = 300.0;
+  const test::ProjectiveScene normal = test::MakeProjectiveScene(options);
+  so.daq_retry_focal_max = 10.0;
+  const SelfCalibrationResult once = SelfCalibrate(normal.reconstruction, so);
+  ASSERT_TRUE(once.success()) << once.message;
+  EXPECT_EQ(once.stages[1].message.find("searched again"), std::string::npos);
+}
+
 // A badly conditioned input frame (the reconstruction under a 4x4 H of
 // condition ~1e10): the frame is whitened first and every output mapped back,
 // so that each method gives the K of the well-conditioned frame and the same
