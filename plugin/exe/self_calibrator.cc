@@ -82,6 +82,27 @@ void CheckTwoViewDegeneracy(const DatabaseContents& db, int64_t camera_id,
   }
 }
 
+// Removes `views` (indices, any order) from `metric`, with their
+// observations; the others keep their order.
+void DropViews(const std::vector<int>& views, MetricReconstruction* metric) {
+  if (views.empty()) return;
+  std::vector<int> new_index(metric->num_views(), -1);
+  std::vector<MetricView> kept;
+  for (int v = 0; v < metric->num_views(); ++v) {
+    if (std::find(views.begin(), views.end(), v) != views.end()) continue;
+    new_index[v] = static_cast<int>(kept.size());
+    kept.push_back(metric->views[v]);
+  }
+  std::vector<ProjectiveObservation> observations;
+  for (auto o : metric->observations) {
+    if (new_index[o.view] < 0) continue;
+    o.view = new_index[o.view];
+    observations.push_back(o);
+  }
+  metric->views = std::move(kept);
+  metric->observations = std::move(observations);
+}
+
 }  // namespace
 
 OutputCameraModel ResolveOutputCameraModel(const std::string& requested, int database_model_id) {
@@ -631,21 +652,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                      {"not_registered", names(dropped)},
                                      {"message", reg.message}};
     if (!dropped.empty()) {
-      std::vector<int> new_index(metric.num_views(), -1);
-      std::vector<MetricView> views;
-      for (int v = 0; v < metric.num_views(); ++v) {
-        if (std::find(dropped.begin(), dropped.end(), v) != dropped.end()) continue;
-        new_index[v] = static_cast<int>(views.size());
-        views.push_back(metric.views[v]);
-      }
-      std::vector<ProjectiveObservation> observations;
-      for (auto o : metric.observations) {
-        if (new_index[o.view] < 0) continue;
-        o.view = new_index[o.view];
-        observations.push_back(o);
-      }
-      metric.views = std::move(views);
-      metric.observations = std::move(observations);
+      DropViews(dropped, &metric);
       log << "registration: " << dropped.size()
           << " image(s) the projective front end left out could not be resected either\n";
     }
@@ -660,6 +667,26 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     const std::string refusal =
         KeptObservationsRefusal(ba_summary, options.min_kept_observation_fraction);
     if (!refusal.empty()) throw InputError(refusal);
+  }
+  // A view whose every observation the BA removed has a pose nothing
+  // supports: it is not written.
+  nlohmann::json views_without_observations = nlohmann::json::array();
+  {
+    std::vector<int> count(metric.num_views(), 0);
+    for (const auto& o : metric.observations) ++count[o.view];
+    std::vector<int> empty;
+    for (int v = 0; v < metric.num_views(); ++v) {
+      if (count[v] == 0) {
+        empty.push_back(v);
+        views_without_observations.push_back(metric.views[v].name);
+      }
+    }
+    if (!empty.empty()) {
+      log << "metric BA: " << empty.size()
+          << " view(s) lost every observation and are not written: "
+          << views_without_observations.dump() << "\n";
+      DropViews(empty, &metric);
+    }
   }
 
   // How well the images determine the camera (calib/intrinsics_covariance.h):
@@ -713,6 +740,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       {"warmup_iterations", ba_summary.num_iterations_warmup},
       {"warmup_num_points", ba_summary.num_points_warmup},
       {"termination", ba_summary.termination_type},
+      {"views_without_observations", views_without_observations},
   };
   report["K_self_calibrated"] = KToJson(calibration.K);
   report["K_final"] = KToJson(result.camera.K());

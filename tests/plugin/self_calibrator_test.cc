@@ -109,6 +109,7 @@ TEST_F(SelfCalibratorTest, CalibratesAndWritesModelReportAndDatabase) {
   }
   EXPECT_EQ(report["orientation_prior"]["pairs"].size(), 7u);  // a spanning tree of 8 views
   EXPECT_LT(report["metric_bundle_adjustment"]["final_rms_px"].get<double>(), 1.0);
+  EXPECT_TRUE(report["metric_bundle_adjustment"]["views_without_observations"].empty());
 
   // The database: the camera written with prior_focal_length, a backup equal
   // to the original.
@@ -356,7 +357,18 @@ TEST_F(SelfCalibratorTest, MetricBundleAdjustmentKeepingFewObservationsIsRefused
       RunQuarch("self_calibrator --database_path " + db.string() + " --output_path " +
                 (dir_ / "unchecked").string() + " " + tight +
                 " --SelfCalibration.min_kept_observation_fraction 0");
-  EXPECT_EQ(unchecked.exit_code, 0) << unchecked.output;
+  ASSERT_EQ(unchecked.exit_code, 0) << unchecked.output;
+  // Views the BA left without observations are not written.
+  const nlohmann::json report = ReadJsonFile((dir_ / "unchecked" / "report.json").string());
+  const nlohmann::json& ba = report["metric_bundle_adjustment"];
+  ASSERT_TRUE(ba["views_without_observations"].is_array());
+  const SparseModel model = ReadSparseModel((dir_ / "unchecked").string());
+  EXPECT_GE(model.images.size(), 3u);
+  for (const auto& [id, image] : model.images) {
+    int observed = 0;
+    for (const auto& p : image.points2D) observed += p.HasPoint3D();
+    EXPECT_GT(observed, 0) << image.name;
+  }
   ExpectRefused(db, "--SelfCalibration.min_kept_observation_fraction 1.5", {"invalid options"});
 }
 
