@@ -224,6 +224,31 @@ std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
       "other heights or tilts");
 }
 
+std::string SelfCalibrationFailureHint(SelfCalibrationStatus status,
+                                       SelfCalibrationMethod method) {
+  const char* other = method == SelfCalibrationMethod::kDaqBranchAndPrune
+                          ? "--SelfCalibration.method quarch_multistart"
+                          : "--SelfCalibration.method daq_branch_and_prune";
+  switch (status) {
+    case SelfCalibrationStatus::kNoFeasibleDaq:
+    case SelfCalibrationStatus::kDaqAtBounds:
+      return StrCat("; --DaqBranchAndPrune.focal_min, focal_max, skew_max, principal_point_max "
+                    "and retry_focal_max set the bounds; or try ", other);
+    case SelfCalibrationStatus::kQuarcInfeasible:
+    case SelfCalibrationStatus::kQuarchInfeasible:
+      return StrCat("; no plane at infinity agrees with the orientation prior (the pairs of "
+                    "report.json's orientation_prior less than 120 degrees apart): the images "
+                    "determine the camera poorly (too few views, a narrow field of view or "
+                    "little rotation); add views from other positions, or try ", other);
+    case SelfCalibrationStatus::kDiacNotPositiveDefinite:
+      return StrCat("; the plane at infinity found gives no real camera: the images determine "
+                    "the camera poorly (too few views, a narrow field of view or little "
+                    "rotation); add views from other positions, or try ", other);
+    default:
+      return "";
+  }
+}
+
 std::string KeptObservationsRefusal(const MetricBundleAdjustmentSummary& summary,
                                     double min_kept_fraction) {
   if (!(min_kept_fraction > 0) || summary.num_observations_input <= 0) return "";
@@ -546,15 +571,10 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   report["self_calibration_agreement_cost"] = JsonNumber(best_cost);
   timings["self_calibration"] = timer.ElapsedSeconds();
   if (!calibration.success()) {
-    const bool daq_bounds = calibration.status == SelfCalibrationStatus::kNoFeasibleDaq ||
-                            calibration.status == SelfCalibrationStatus::kDaqAtBounds;
     throw InputError(StrCat("self-calibration failed (",
                             SelfCalibrationStatusToString(calibration.status),
                             "): ", calibration.message,
-                            daq_bounds ? "; --DaqBranchAndPrune.focal_min, focal_max, skew_max, "
-                                         "principal_point_max and retry_focal_max set the "
-                                         "bounds"
-                                       : ""));
+                            SelfCalibrationFailureHint(calibration.status, sc.method)));
   }
   result.K_self_calibrated = calibration.K;
   log << "K: fx " << calibration.K(0, 0) << ", fy " << calibration.K(1, 1) << ", cx "

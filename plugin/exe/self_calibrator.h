@@ -159,6 +159,11 @@ std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
                                          const std::vector<std::string>& param_names,
                                          double max_relative_stddev);
 
+// What a user can do about a failed self-calibration of `status` by
+// `method` (the options that matter, what the images lack), as "; ..." to
+// append to the error, or "" when there is nothing to add.
+std::string SelfCalibrationFailureHint(SelfCalibrationStatus status, SelfCalibrationMethod method);
+
 // Why the camera is refused after the metric BA for the observations it
 // removed, or "" when it is not (SelfCalibratorOptions::
 // min_kept_observation_fraction; <= 0: never).

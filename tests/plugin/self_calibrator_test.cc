@@ -496,6 +496,22 @@ TEST(KeptObservationsRefusal, RefusesBelowTheFraction) {
   EXPECT_EQ(KeptObservationsRefusal(summary, 0.9), "");
 }
 
+TEST(SelfCalibrationFailureHint, NamesTheOptionsAndTheOtherMethod) {
+  const auto daq = SelfCalibrationMethod::kDaqBranchAndPrune;
+  const auto multistart = SelfCalibrationMethod::kQuarchMultistart;
+  EXPECT_NE(SelfCalibrationFailureHint(SelfCalibrationStatus::kNoFeasibleDaq, daq)
+                .find("--DaqBranchAndPrune.focal_min"),
+            std::string::npos);
+  const std::string infeasible =
+      SelfCalibrationFailureHint(SelfCalibrationStatus::kQuarchInfeasible, multistart);
+  EXPECT_NE(infeasible.find("orientation_prior"), std::string::npos) << infeasible;
+  EXPECT_NE(infeasible.find("--SelfCalibration.method daq_branch_and_prune"), std::string::npos);
+  const std::string not_pd =
+      SelfCalibrationFailureHint(SelfCalibrationStatus::kDiacNotPositiveDefinite, daq);
+  EXPECT_NE(not_pd.find("--SelfCalibration.method quarch_multistart"), std::string::npos) << not_pd;
+  EXPECT_EQ(SelfCalibrationFailureHint(SelfCalibrationStatus::kSuccess, multistart), "");
+}
+
 TEST(MaximumSpanningTree, KeepsTheHeaviestEdges) {
   // A 4-cycle 0-1-2-3-0 with one light edge, plus a light chord.
   const std::vector<std::pair<std::pair<int, int>, double>> edges = {
