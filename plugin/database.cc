@@ -784,11 +784,20 @@ DatabaseSummary Summarise(sqlite3* db, bool check_integrity, const std::string& 
 
   if (state.images.empty()) summary.warnings.push_back("the database has no images");
   if (state.cameras.size() > 1) {
+    bool identical = true;
+    for (const auto& c : state.cameras) {
+      const auto& f = state.cameras.front();
+      identical = identical && c.model_id == f.model_id && c.width == f.width &&
+                  c.height == f.height && c.params == f.params;
+    }
     summary.warnings.push_back(
         StrCat("the database has ", state.cameras.size(),
                " cameras; quarch self-calibrates one camera shared by all images (COLMAP "
                "makes one camera per image unless feature_extractor runs with "
-               "--ImageReader.single_camera 1)"));
+               "--ImageReader.single_camera 1)",
+               identical ? "; these are identical (model, size, parameters): they are "
+                           "calibrated as one"
+                         : "; these differ: choose one by its camera_id"));
   }
   for (const auto& [camera_id, n] : summary.num_images_per_camera) {
     if (n == 0) summary.warnings.push_back(StrCat("camera ", camera_id, " has no images"));
@@ -1129,7 +1138,18 @@ DatabaseWriteCameraResult WriteCameraToDatabase(const std::string& path, int64_t
                                                 int model_id, const std::vector<double>& params,
                                                 bool prior_focal_length,
                                                 const DatabaseWriteCameraOptions& options) {
+  return WriteCamerasToDatabase(path, {camera_id}, model_id, params, prior_focal_length, options);
+}
+
+DatabaseWriteCameraResult WriteCamerasToDatabase(const std::string& path,
+                                                 const std::vector<int64_t>& camera_ids,
+                                                 int model_id, const std::vector<double>& params,
+                                                 bool prior_focal_length,
+                                                 const DatabaseWriteCameraOptions& options) {
   THROW_CHECK(options.Check());
+  THROW_CHECK(!camera_ids.empty());
+  THROW_CHECK(std::set<int64_t>(camera_ids.begin(), camera_ids.end()).size() == camera_ids.size())
+      << "camera ids written twice";
   CheckSqliteFile(path);
   if (FileSizeOrMinusOne(path + "-wal") > 0) {
     throw InputError(StrCat("refusing to write ", path, ": ", path,
@@ -1145,12 +1165,17 @@ DatabaseWriteCameraResult WriteCameraToDatabase(const std::string& path, int64_t
   validate.check_integrity = options.check_integrity;
   const DatabaseSummary summary = ValidateDatabase(path, validate);
   DatabaseWriteCameraResult result;
-  for (const auto& c : summary.cameras) {
-    if (c.camera_id == camera_id) result.old_camera = c;
+  for (const int64_t camera_id : camera_ids) {
+    const DatabaseCamera* old = nullptr;
+    for (const auto& c : summary.cameras) {
+      if (c.camera_id == camera_id) old = &c;
+    }
+    if (!old) {
+      throw InputError(StrCat("camera_id ", camera_id, " is not in table 'cameras' of ", path));
+    }
+    result.old_cameras.push_back(*old);
   }
-  if (result.old_camera.camera_id != camera_id) {
-    throw InputError(StrCat("camera_id ", camera_id, " is not in table 'cameras' of ", path));
-  }
+  result.old_camera = result.old_cameras[0];
   const CameraModelInfo& model = GetCameraModel(model_id);
   if (summary.schema_version == DatabaseSchemaVersion::kColmap3 && !model.in_colmap_3_8) {
     throw InputError(StrCat("camera model ", model.name,
@@ -1166,10 +1191,14 @@ DatabaseWriteCameraResult WriteCameraToDatabase(const std::string& path, int64_t
       throw InputError(StrCat("param ", i, " (", model.param_names[i], ") is not finite"));
     }
   }
-  result.new_camera = result.old_camera;
-  result.new_camera.model_id = model_id;
-  result.new_camera.params = params;
-  result.new_camera.prior_focal_length = prior_focal_length;
+  for (const DatabaseCamera& old : result.old_cameras) {
+    DatabaseCamera c = old;
+    c.model_id = model_id;
+    c.params = params;
+    c.prior_focal_length = prior_focal_length;
+    result.new_cameras.push_back(c);
+  }
+  result.new_camera = result.new_cameras[0];
 
   // 2. Back up.
   bool created_backup = false;
@@ -1190,43 +1219,46 @@ DatabaseWriteCameraResult WriteCameraToDatabase(const std::string& path, int64_t
       // The database could have changed between validation and the lock.
       const Schema schema = ReadSchema(db.get());
       const std::vector<DatabaseCamera> cameras = ReadCameras(db.get(), schema);
-      bool found = false;
-      for (const auto& c : cameras) {
-        if (c.camera_id != camera_id) continue;
-        found = c.model_id == result.old_camera.model_id &&
-                c.params == result.old_camera.params &&
-                c.width == result.old_camera.width && c.height == result.old_camera.height;
-      }
-      if (!found) {
-        throw InputError(StrCat("camera ", camera_id, " changed while validating ", path));
-      }
       const std::vector<unsigned char> bytes = ParamsBytes(params);
-      {
-        Statement s(db.get(),
-                    "UPDATE cameras SET model = ?, params = ?, prior_focal_length = ? "
-                    "WHERE camera_id = ?",
-                    StrCat("table 'cameras', row camera_id=", camera_id));
-        s.BindInt64(1, model_id);
-        s.BindBlob(2, bytes.data(), bytes.size());
-        s.BindInt64(3, prior_focal_length ? 1 : 0);
-        s.BindInt64(4, camera_id);
-        s.Step();
-        if (s.Changes() != 1) {
-          throw InputError(StrCat("table 'cameras', row camera_id=", camera_id,
-                                  ": the update changed ", s.Changes(), " rows, expected 1"));
+      for (size_t w = 0; w < camera_ids.size(); ++w) {
+        const int64_t camera_id = camera_ids[w];
+        const DatabaseCamera& old_camera = result.old_cameras[w];
+        bool found = false;
+        for (const auto& c : cameras) {
+          if (c.camera_id != camera_id) continue;
+          found = c.model_id == old_camera.model_id && c.params == old_camera.params &&
+                  c.width == old_camera.width && c.height == old_camera.height;
         }
-      }
-      {
-        Statement s(db.get(),
-                    "SELECT model, params, prior_focal_length FROM cameras WHERE camera_id = ?",
-                    StrCat("table 'cameras', row camera_id=", camera_id));
-        s.BindInt64(1, camera_id);
-        if (!s.Step() || s.Type(1) != SQLITE_BLOB || s.Int64(0) != model_id ||
-            s.Bytes(1) != static_cast<int>(bytes.size()) ||
-            std::memcmp(s.Blob(1), bytes.data(), bytes.size()) != 0 ||
-            s.Int64(2) != (prior_focal_length ? 1 : 0)) {
-          throw InputError(StrCat("table 'cameras', row camera_id=", camera_id,
-                                  ": the row does not read back as written"));
+        if (!found) {
+          throw InputError(StrCat("camera ", camera_id, " changed while validating ", path));
+        }
+        {
+          Statement s(db.get(),
+                      "UPDATE cameras SET model = ?, params = ?, prior_focal_length = ? "
+                      "WHERE camera_id = ?",
+                      StrCat("table 'cameras', row camera_id=", camera_id));
+          s.BindInt64(1, model_id);
+          s.BindBlob(2, bytes.data(), bytes.size());
+          s.BindInt64(3, prior_focal_length ? 1 : 0);
+          s.BindInt64(4, camera_id);
+          s.Step();
+          if (s.Changes() != 1) {
+            throw InputError(StrCat("table 'cameras', row camera_id=", camera_id,
+                                    ": the update changed ", s.Changes(), " rows, expected 1"));
+          }
+        }
+        {
+          Statement s(db.get(),
+                      "SELECT model, params, prior_focal_length FROM cameras WHERE camera_id = ?",
+                      StrCat("table 'cameras', row camera_id=", camera_id));
+          s.BindInt64(1, camera_id);
+          if (!s.Step() || s.Type(1) != SQLITE_BLOB || s.Int64(0) != model_id ||
+              s.Bytes(1) != static_cast<int>(bytes.size()) ||
+              std::memcmp(s.Blob(1), bytes.data(), bytes.size()) != 0 ||
+              s.Int64(2) != (prior_focal_length ? 1 : 0)) {
+            throw InputError(StrCat("table 'cameras', row camera_id=", camera_id,
+                                    ": the row does not read back as written"));
+          }
         }
       }
       db.Exec("COMMIT", "writing table 'cameras'");

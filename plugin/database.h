@@ -241,8 +241,10 @@ struct DatabaseWriteCameraOptions {
 
 struct DatabaseWriteCameraResult {
   std::string backup_path;  // empty without a backup
-  DatabaseCamera old_camera;
+  DatabaseCamera old_camera;  // the first camera written
   DatabaseCamera new_camera;
+  std::vector<DatabaseCamera> old_cameras;  // every camera written, in order
+  std::vector<DatabaseCamera> new_cameras;
 };
 
 // Sets cameras.model, cameras.params and cameras.prior_focal_length of one
@@ -258,6 +260,16 @@ DatabaseWriteCameraResult WriteCameraToDatabase(const std::string& path, int64_t
                                                 int model_id, const std::vector<double>& params,
                                                 bool prior_focal_length,
                                                 const DatabaseWriteCameraOptions& options = {});
+
+// The same for several cameras set to the same model and params (the
+// identical cameras of a camera per image): one validation, one backup, and
+// one transaction that updates exactly one row per camera id (distinct,
+// non-empty), all rolled back on any error.
+DatabaseWriteCameraResult WriteCamerasToDatabase(const std::string& path,
+                                                 const std::vector<int64_t>& camera_ids,
+                                                 int model_id, const std::vector<double>& params,
+                                                 bool prior_focal_length,
+                                                 const DatabaseWriteCameraOptions& options = {});
 
 // The backup path WriteCameraToDatabase would use now (see
 // DatabaseWriteCameraOptions::backup), and whether a file identical to the

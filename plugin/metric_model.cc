@@ -16,13 +16,20 @@ SparseModel MetricReconstructionToSparseModel(const MetricReconstruction& rec,
                                               const MetricModelOptions& options,
                                               std::string* warnings) {
   SparseModel model;
-  ModelCamera& cam = model.cameras[options.camera_id];
-  cam.camera_id = options.camera_id;
+  ModelCamera cam;
   int model_id = -1;
   MetricCameraToColmap(camera, &model_id, &cam.params);
   cam.model_id = model_id;
   cam.width = static_cast<uint64_t>(camera.width);
   cam.height = static_cast<uint64_t>(camera.height);
+  if (options.camera_id_of_image.empty()) {
+    model.cameras[options.camera_id] = cam;
+    model.cameras[options.camera_id].camera_id = options.camera_id;
+  }
+  auto camera_of = [&](int64_t image_id) {
+    auto it = options.camera_id_of_image.find(image_id);
+    return it == options.camera_id_of_image.end() ? options.camera_id : it->second;
+  };
 
   std::vector<uint32_t> image_ids(rec.views.size());
   for (size_t v = 0; v < rec.views.size(); ++v) {
@@ -30,7 +37,12 @@ SparseModel MetricReconstructionToSparseModel(const MetricReconstruction& rec,
     THROW_CHECK_GE(view.image_id, 0) << "a view without image_id";
     ModelImage image;
     image.image_id = static_cast<uint32_t>(view.image_id);
-    image.camera_id = options.camera_id;
+    image.camera_id = camera_of(view.image_id);
+    if (!model.cameras.count(image.camera_id)) {
+      ModelCamera& c = model.cameras[image.camera_id];
+      c = cam;
+      c.camera_id = image.camera_id;
+    }
     image.name = view.name;
     image.qvec = RotationMatrixToQuaternion(view.R);
     image.tvec = view.t;

@@ -15,6 +15,10 @@ namespace quarch {
 
 struct MetricModelOptions {
   uint32_t camera_id = 1;
+  // When not empty: each image's camera id by image_id (the database's, for
+  // identical cameras calibrated as one); every id used gets a camera record
+  // with the same parameters, and images not listed get camera_id.
+  std::map<int64_t, uint32_t> camera_id_of_image;
   // Folder of the images, to colour the points (mean colour over the track);
   // empty: points are grey (128).
   std::string image_path;

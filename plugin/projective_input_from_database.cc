@@ -1,6 +1,8 @@
 #include "plugin/projective_input_from_database.h"
 
+#include <algorithm>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "calib/util/check.h"
@@ -40,22 +42,42 @@ ProjectiveInput ProjectiveInputFromDatabase(const DatabaseContents& db,
   } else if (db.cameras.size() == 1) {
     camera = &db.cameras[0];
   } else {
-    std::ostringstream ids;
-    for (size_t k = 0; k < db.cameras.size(); ++k) {
-      ids << (k ? ", " : "") << db.cameras[k].camera_id;
+    // Several cameras: one camera if they are all the same (model, size,
+    // parameters), e.g. COLMAP's camera per image with the same guess.
+    const DatabaseCamera* first = &db.cameras[0];
+    for (const DatabaseCamera& c : db.cameras) {
+      if (c.camera_id < first->camera_id) first = &c;
     }
-    throw InputError(StrCat(db.path, ": the database has ", db.cameras.size(),
-                            " cameras (ids ", ids.str(),
-                            "); quarch calibrates one camera: choose one with camera_id"));
+    bool identical = true;
+    for (const DatabaseCamera& c : db.cameras) {
+      identical = identical && c.model_id == first->model_id && c.width == first->width &&
+                  c.height == first->height && c.params == first->params;
+    }
+    if (!identical) {
+      std::ostringstream ids;
+      for (size_t k = 0; k < db.cameras.size(); ++k) {
+        ids << (k ? ", " : "") << db.cameras[k].camera_id;
+      }
+      throw InputError(StrCat(
+          db.path, ": the database has ", db.cameras.size(), " cameras (ids ", ids.str(),
+          ") that differ in model, image size or parameters; quarch calibrates one camera: "
+          "choose one with camera_id, or, if one camera took every image, extract the "
+          "features again as one camera (colmap feature_extractor --ImageReader.single_camera 1)"));
+    }
+    camera = first;
+    for (const DatabaseCamera& c : db.cameras) r.camera_ids.push_back(c.camera_id);
+    std::sort(r.camera_ids.begin(), r.camera_ids.end());
   }
   r.camera_id = camera->camera_id;
+  if (r.camera_ids.empty()) r.camera_ids.push_back(camera->camera_id);
+  const std::set<int64_t> used_cameras(r.camera_ids.begin(), r.camera_ids.end());
 
   ProjectiveInput input;
   input.width = static_cast<int>(camera->width);
   input.height = static_cast<int>(camera->height);
   std::map<int64_t, int> index_of_image;
   for (const DatabaseImage& image : db.images) {
-    if (image.camera_id != camera->camera_id) continue;
+    if (!used_cameras.count(image.camera_id)) continue;
     ++r.num_images_of_camera;
     auto kp = db.keypoints.find(image.image_id);
     if (kp == db.keypoints.end() || kp->second.rows() == 0) {

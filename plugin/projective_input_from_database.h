@@ -13,13 +13,20 @@
 namespace quarch {
 
 struct ProjectiveInputFromDatabaseOptions {
-  // The camera whose images are used. -1: the database's only camera (a
-  // database with several cameras is then an InputError naming them).
+  // The camera whose images are used. -1: the database's only camera; or,
+  // when the database has several cameras that all have the same model,
+  // image size and parameters, all of them as one camera (what
+  // colmap feature_extractor writes by default, --ImageReader.single_camera
+  // 0: a camera per image, each with the same guess). Cameras that differ
+  // are then an InputError naming them.
   int64_t camera_id = -1;
 };
 
 struct ProjectiveInputFromDatabaseReport {
+  // The camera used (the smallest id when several identical ones are used
+  // as one), and every camera whose images are used.
   int64_t camera_id = -1;
+  std::vector<int64_t> camera_ids;
   int num_images_of_camera = 0;
   int num_images_without_keypoints = 0;  // skipped
   int num_pairs = 0;                     // handed over

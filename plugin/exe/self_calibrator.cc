@@ -49,14 +49,15 @@ nlohmann::json KToJson(const Eigen::Matrix3d& K) {
 }
 
 // Refuses two-view geometries that are mostly planar or panoramic.
-void CheckTwoViewDegeneracy(const DatabaseContents& db, int64_t camera_id,
+void CheckTwoViewDegeneracy(const DatabaseContents& db, const std::vector<int64_t>& camera_ids,
                             double max_fraction, nlohmann::json* report) {
-  std::map<int64_t, int64_t> camera_of;
-  for (const auto& image : db.images) camera_of[image.image_id] = image.camera_id;
+  const std::set<int64_t> cameras(camera_ids.begin(), camera_ids.end());
+  std::map<int64_t, bool> of_camera;
+  for (const auto& image : db.images) of_camera[image.image_id] = cameras.count(image.camera_id) > 0;
   int with_inliers = 0, planar = 0, panoramic = 0, either = 0;
   for (const auto& g : db.two_view_geometries) {
     if (g.inlier_matches.rows() == 0) continue;
-    if (camera_of[g.image_id1] != camera_id || camera_of[g.image_id2] != camera_id) continue;
+    if (!of_camera[g.image_id1] || !of_camera[g.image_id2]) continue;
     ++with_inliers;
     switch (static_cast<TwoViewGeometryConfig>(g.config)) {
       case TwoViewGeometryConfig::kPlanar: ++planar; break;
@@ -287,11 +288,16 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   ProjectiveInputFromDatabaseReport db_report;
   const ProjectiveInput input = ProjectiveInputFromDatabase(db, from_db, &db_report);
   const DatabaseCamera& db_camera = *db.FindCamera(db_report.camera_id);
-  log << db.images.size() << " images, " << db.cameras.size() << " camera(s); camera "
-      << db_report.camera_id << " (" << CameraModelIdToName(db_camera.model_id) << ", "
+  const bool merged_cameras = db_report.camera_ids.size() > 1;
+  log << db.images.size() << " images, " << db.cameras.size() << " camera(s); "
+      << (merged_cameras ? StrCat(db_report.camera_ids.size(), " identical cameras as one (the "
+                                  "same model, size and parameters: COLMAP's camera per image)")
+                         : StrCat("camera ", db_report.camera_id))
+      << " (" << CameraModelIdToName(db_camera.model_id) << ", "
       << input.width << " x " << input.height << "): " << input.images.size()
       << " images with keypoints, " << db_report.num_pairs << " verified pairs\n";
   report["camera_id"] = db_report.camera_id;
+  report["camera_ids"] = db_report.camera_ids;
   report["image_size"] = {{"width", input.width}, {"height", input.height}};
   report["num_database_images"] = db.images.size();
   const OutputCameraModel output_camera =
@@ -308,7 +314,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
         << (camera_model == "PINHOLE" ? " has no distortion" : " models distortion")
         << (held.empty() ? "" : StrCat("; ", held, " held at 0")) << ")\n";
   }
-  CheckTwoViewDegeneracy(db, db_report.camera_id, options.max_degenerate_pair_fraction, &report);
+  CheckTwoViewDegeneracy(db, db_report.camera_ids, options.max_degenerate_pair_fraction, &report);
   timings["read_database"] = timer.ElapsedSeconds();
 
   // 2. Projective reconstruction.
@@ -771,6 +777,12 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   timer.Restart();
   MetricModelOptions model_options;
   model_options.camera_id = static_cast<uint32_t>(db_report.camera_id);
+  if (merged_cameras) {
+    // Each image keeps its database camera, all with the same parameters.
+    for (const DatabaseImage& image : db.images) {
+      model_options.camera_id_of_image[image.image_id] = static_cast<uint32_t>(image.camera_id);
+    }
+  }
   model_options.image_path = options.image_path;
   std::string warnings;
   const SparseModel model =
@@ -789,12 +801,15 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   if (options.write_to_database) {
     DatabaseWriteCameraOptions write;
     write.backup = options.backup;
-    const DatabaseWriteCameraResult written = WriteCameraToDatabase(
-        options.database_path, db_report.camera_id, model_id, params, true, write);
-    log << "Wrote camera " << db_report.camera_id << " (" << camera_model
-        << ") into the database" << (written.backup_path.empty() ? "" : ", backup ")
-        << written.backup_path << "\n";
+    const DatabaseWriteCameraResult written = WriteCamerasToDatabase(
+        options.database_path, db_report.camera_ids, model_id, params, true, write);
+    log << "Wrote "
+        << (merged_cameras ? StrCat(db_report.camera_ids.size(), " cameras")
+                           : StrCat("camera ", db_report.camera_id))
+        << " (" << camera_model << ") into the database"
+        << (written.backup_path.empty() ? "" : ", backup ") << written.backup_path << "\n";
     report["database_write"] = {{"camera_id", db_report.camera_id},
+                                {"camera_ids", db_report.camera_ids},
                                 {"model", camera_model},
                                 {"params", params},
                                 {"prior_focal_length", true},

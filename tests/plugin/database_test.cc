@@ -879,6 +879,52 @@ TEST(DatabaseWriteCamera, RollsBackOnFailure) {
   EXPECT_FALSE(fs::exists(path + "-wal"));
 }
 
+// Several cameras (the identical cameras of COLMAP's camera per image): one
+// backup, every row set, and all or nothing.
+TEST(DatabaseWriteCamera, SeveralCamerasInOneTransaction) {
+  TempDir dir;
+  const std::string path = MakeSyntheticDatabase(dir);
+  ExecSql(path,
+          "INSERT INTO cameras (model, width, height, params, prior_focal_length) "
+          "SELECT model, width, height, params, prior_focal_length FROM cameras "
+          "WHERE camera_id = 1; UPDATE images SET camera_id = 2 WHERE image_id = 2");
+  const std::string original = ReadBytes(path);
+  const auto tables = DumpTables(path);
+  // A missing id, or a failure on the second row: nothing written.
+  EXPECT_THAT(InputErrorMessage([&] { WriteCamerasToDatabase(path, {1, 9}, 1, {1, 2, 3, 4}, false); }),
+              HasSubstr("camera_id 9 is not in table 'cameras'"));
+  EXPECT_TRUE(ReadBytes(path) == original);
+  const std::string failing = dir.File("failing.db");
+  fs::copy_file(path, failing);
+  ExecSql(failing,
+          "CREATE TRIGGER fail_second AFTER UPDATE ON cameras WHEN NEW.camera_id = 2 "
+          "BEGIN SELECT RAISE(ABORT, 'injected failure'); END;");
+  const auto failing_tables = DumpTables(failing);
+  EXPECT_THAT(
+      InputErrorMessage([&] { WriteCamerasToDatabase(failing, {1, 2}, 1, {1, 2, 3, 4}, false); }),
+      HasSubstr("injected failure"));
+  EXPECT_TRUE(DumpTables(failing) == failing_tables);
+  EXPECT_FALSE(fs::exists(failing + ".bak"));
+  // Both rows set, one backup.
+  const std::vector<double> params = {301.25, 299.5, 127.0, 129.0};
+  const DatabaseWriteCameraResult r =
+      WriteCamerasToDatabase(path, {1, 2}, CameraModelNameToId("PINHOLE"), params, true);
+  EXPECT_EQ(r.backup_path, path + ".bak");
+  EXPECT_TRUE(ReadBytes(path + ".bak") == original);
+  EXPECT_FALSE(fs::exists(path + ".bak.1"));
+  ASSERT_EQ(r.new_cameras.size(), 2u);
+  const DatabaseContents read = ReadDatabase(path);
+  ASSERT_EQ(read.cameras.size(), 2u);
+  for (const DatabaseCamera& c : read.cameras) {
+    EXPECT_EQ(c.params, params) << c.camera_id;
+    EXPECT_TRUE(c.prior_focal_length);
+  }
+  auto after = DumpTables(path);
+  for (const auto& [table, rows] : tables) {
+    if (table != "cameras") EXPECT_TRUE(after.at(table) == rows) << table;
+  }
+}
+
 TEST(DatabaseWriteCamera, Command) {
   TempDir dir;
   const std::string path = MakeSyntheticDatabase(dir);

@@ -131,6 +131,17 @@ TEST_F(ProjectiveReconstructorCommandTest, SeveralCamerasNeedACameraId) {
   second.camera_id = 2;
   contents.cameras.push_back(second);
   contents.images.back().camera_id = 2;
+  // Identical cameras (COLMAP's camera per image) are one camera.
+  {
+    const fs::path same = dir_ / "identical_cameras.db";
+    WriteNewDatabase(same.string(), contents);
+    ProjectiveInputFromDatabaseReport report;
+    const ProjectiveInput input = ProjectiveInputFromDatabase(ReadDatabase(same.string()), {}, &report);
+    EXPECT_EQ(input.images.size(), 6u);
+    EXPECT_EQ(report.camera_id, 1);
+    EXPECT_EQ(report.camera_ids, (std::vector<int64_t>{1, 2}));
+  }
+  contents.cameras.back().params[0] *= 1.5;  // now another camera
   const fs::path db = dir_ / "two_cameras.db";
   WriteNewDatabase(db.string(), contents);
   const DatabaseContents read = ReadDatabase(db.string());

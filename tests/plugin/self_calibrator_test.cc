@@ -311,6 +311,7 @@ TEST_F(SelfCalibratorTest, SecondCameraIsRefusedUnlessChosen) {
   DatabaseNewContents contents = SyntheticSceneToDatabase(scene);
   DatabaseCamera second = contents.cameras[0];
   second.camera_id = 2;
+  second.params[0] *= 1.5;  // another camera (e.g. EXIF of another zoom)
   contents.cameras.push_back(second);
   contents.images.back().camera_id = 2;
   const fs::path db = dir_ / "two_cameras.db";
@@ -321,7 +322,56 @@ TEST_F(SelfCalibratorTest, SecondCameraIsRefusedUnlessChosen) {
                                     " --write_to_database 1");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(ErrorLine(r.output).find("2 cameras"), std::string::npos) << r.output;
+  EXPECT_NE(ErrorLine(r.output).find("--ImageReader.single_camera 1"), std::string::npos)
+      << r.output;
   EXPECT_EQ(FileBytes(db), bytes);
+}
+
+// COLMAP's default feature extraction (--ImageReader.single_camera 0): a
+// camera per image, all with the same guess. They are calibrated as one; the
+// model keeps each image's camera, every one with the calibrated params, and
+// the write-back sets every camera in one transaction with one backup.
+TEST_F(SelfCalibratorTest, CameraPerImageIsCalibratedAsOne) {
+  const SyntheticScene scene = Scene(8, 0.5, 41);
+  SyntheticDatabaseOptions so;
+  so.camera_from_truth = false;
+  DatabaseNewContents contents = SyntheticSceneToDatabase(scene, so);
+  const DatabaseCamera guess = contents.cameras[0];
+  contents.cameras.clear();
+  for (size_t k = 0; k < contents.images.size(); ++k) {
+    DatabaseCamera c = guess;
+    c.camera_id = static_cast<int64_t>(k) + 1;
+    contents.cameras.push_back(c);
+    contents.images[k].camera_id = c.camera_id;
+  }
+  const fs::path db = dir_ / "camera_per_image.db";
+  WriteNewDatabase(db.string(), contents);
+  const std::string original = FileBytes(db);
+  const fs::path out = dir_ / "per_image";
+  const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
+                                    " --output_path " + out.string() + " --write_to_database 1");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("8 identical cameras as one"), std::string::npos) << r.output;
+  const SparseModel model = ReadSparseModel(out.string());
+  ASSERT_EQ(model.cameras.size(), 8u);
+  ASSERT_EQ(model.images.size(), 8u);
+  const std::vector<double>& params = model.cameras.begin()->second.params;
+  EXPECT_NEAR(params[0], scene.K(0, 0), 0.01 * scene.K(0, 0));
+  for (const auto& [id, camera] : model.cameras) EXPECT_EQ(camera.params, params) << id;
+  for (const DatabaseImage& image : contents.images) {
+    EXPECT_EQ(model.images.at(static_cast<uint32_t>(image.image_id)).camera_id,
+              static_cast<uint32_t>(image.camera_id));
+  }
+  const DatabaseContents after = ReadDatabase(db.string());
+  ASSERT_EQ(after.cameras.size(), 8u);
+  for (const DatabaseCamera& c : after.cameras) {
+    EXPECT_EQ(c.params, params) << c.camera_id;
+    EXPECT_TRUE(c.prior_focal_length);
+  }
+  const nlohmann::json report = ReadJsonFile((out / "report.json").string());
+  EXPECT_EQ(report["camera_ids"].size(), 8u);
+  EXPECT_EQ(FileBytes(report["database_write"]["backup_path"].get<std::string>()), original);
+  EXPECT_FALSE(fs::exists(db.string() + ".bak.1"));
 }
 
 // A self-calibrated K outside the plausibility bounds is refused before the
