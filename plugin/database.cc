@@ -786,9 +786,7 @@ DatabaseSummary Summarise(sqlite3* db, bool check_integrity, const std::string& 
   if (state.cameras.size() > 1) {
     bool identical = true;
     for (const auto& c : state.cameras) {
-      const auto& f = state.cameras.front();
-      identical = identical && c.model_id == f.model_id && c.width == f.width &&
-                  c.height == f.height && c.params == f.params;
+      identical = identical && SameModelSizeAndParams(c, state.cameras.front());
     }
     summary.warnings.push_back(
         StrCat("the database has ", state.cameras.size(),

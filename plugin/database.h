@@ -88,6 +88,13 @@ struct DatabaseCamera {
   bool prior_focal_length = false;
 };
 
+// The same camera as far as COLMAP's guess goes: the same model, image size
+// and parameters (prior_focal_length aside).
+inline bool SameModelSizeAndParams(const DatabaseCamera& a, const DatabaseCamera& b) {
+  return a.model_id == b.model_id && a.width == b.width && a.height == b.height &&
+         a.params == b.params;
+}
+
 struct DatabaseImage {
   int64_t image_id = -1;
   std::string name;

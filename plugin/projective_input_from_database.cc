@@ -50,8 +50,7 @@ ProjectiveInput ProjectiveInputFromDatabase(const DatabaseContents& db,
     }
     bool identical = true;
     for (const DatabaseCamera& c : db.cameras) {
-      identical = identical && c.model_id == first->model_id && c.width == first->width &&
-                  c.height == first->height && c.params == first->params;
+      identical = identical && SameModelSizeAndParams(c, *first);
     }
     if (!identical) {
       std::ostringstream ids;

@@ -53,7 +53,9 @@ void CheckTwoViewDegeneracy(const DatabaseContents& db, const std::vector<int64_
                             double max_fraction, nlohmann::json* report) {
   const std::set<int64_t> cameras(camera_ids.begin(), camera_ids.end());
   std::map<int64_t, bool> of_camera;
-  for (const auto& image : db.images) of_camera[image.image_id] = cameras.count(image.camera_id) > 0;
+  for (const auto& image : db.images) {
+    of_camera[image.image_id] = cameras.count(image.camera_id) > 0;
+  }
   int with_inliers = 0, planar = 0, panoramic = 0, either = 0;
   for (const auto& g : db.two_view_geometries) {
     if (g.inlier_matches.rows() == 0) continue;

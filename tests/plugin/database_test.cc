@@ -891,8 +891,9 @@ TEST(DatabaseWriteCamera, SeveralCamerasInOneTransaction) {
   const std::string original = ReadBytes(path);
   const auto tables = DumpTables(path);
   // A missing id, or a failure on the second row: nothing written.
-  EXPECT_THAT(InputErrorMessage([&] { WriteCamerasToDatabase(path, {1, 9}, 1, {1, 2, 3, 4}, false); }),
-              HasSubstr("camera_id 9 is not in table 'cameras'"));
+  EXPECT_THAT(
+      InputErrorMessage([&] { WriteCamerasToDatabase(path, {1, 9}, 1, {1, 2, 3, 4}, false); }),
+      HasSubstr("camera_id 9 is not in table 'cameras'"));
   EXPECT_TRUE(ReadBytes(path) == original);
   const std::string failing = dir.File("failing.db");
   fs::copy_file(path, failing);

@@ -136,7 +136,8 @@ TEST_F(ProjectiveReconstructorCommandTest, SeveralCamerasNeedACameraId) {
     const fs::path same = dir_ / "identical_cameras.db";
     WriteNewDatabase(same.string(), contents);
     ProjectiveInputFromDatabaseReport report;
-    const ProjectiveInput input = ProjectiveInputFromDatabase(ReadDatabase(same.string()), {}, &report);
+    const ProjectiveInput input =
+        ProjectiveInputFromDatabase(ReadDatabase(same.string()), {}, &report);
     EXPECT_EQ(input.images.size(), 6u);
     EXPECT_EQ(report.camera_id, 1);
     EXPECT_EQ(report.camera_ids, (std::vector<int64_t>{1, 2}));
