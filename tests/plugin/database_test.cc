@@ -922,7 +922,9 @@ TEST(DatabaseWriteCamera, SeveralCamerasInOneTransaction) {
   }
   auto after = DumpTables(path);
   for (const auto& [table, rows] : tables) {
-    if (table != "cameras") EXPECT_TRUE(after.at(table) == rows) << table;
+    if (table != "cameras") {
+      EXPECT_TRUE(after.at(table) == rows) << table;
+    }
   }
 }
 
