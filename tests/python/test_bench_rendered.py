@@ -36,12 +36,15 @@ def test_one_seeded_scene(tmp_path):
     assert set(out["methods"]) == {"quarch_multistart"}
     s = out["methods"]["quarch_multistart"]
     assert s["calibrated"] + s["wrong"] + s["refused"] == 1
+    assert 0 <= s["warned"] <= s["calibrated"] + s["wrong"]
     (row,) = out["rows"]
     assert row["camera"]["views"] == 5
     assert (row["camera"]["width"], row["camera"]["height"]) in {(640, 480), (800, 600), (1024, 768)}
     assert row["outcome"] in {"calibrated", "wrong", "refused"}
+    assert isinstance(row["warnings"], list)
     if row["outcome"] == "refused":
         assert row["error"].startswith("ERROR")
+        assert not row["warnings"]
     else:
         assert row["focal_error"] >= 0 and row["pp_error"] >= 0
         assert (row["outcome"] == "calibrated") == (row["focal_error"] <= out["tolerance"])
@@ -53,3 +56,27 @@ def test_one_seeded_scene(tmp_path):
 
     again = bench_rendered.parse_args(["--views_range", "5,5"])
     assert bench_rendered.draw_camera(5, 0, again) == row["camera"]
+
+
+def test_distortion_draw_keeps_the_corners_inside_the_fold():
+    """--k1_range draws k1 after everything else (a seed draws the same camera as
+    without it), and raises a negative k1 so that the image corners stay within 90 %
+    of the radius where SIMPLE_RADIAL folds back (render_demo_scene.py refuses them
+    beyond it)."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    import bench_rendered
+    import numpy as np
+
+    plain = bench_rendered.parse_args(["--focal_range", "0.6,0.7"])
+    strong = bench_rendered.parse_args(["--focal_range", "0.6,0.7", "--k1_range=-0.6,-0.5"])
+    for scene in range(20):
+        a = bench_rendered.draw_camera(3, scene, plain)
+        b = bench_rendered.draw_camera(3, scene, strong)
+        assert a["k1"] == 0.0 and -0.6 <= b["k1"] < 0
+        assert {k: v for k, v in a.items() if k != "k1"} == {k: v for k, v in b.items() if k != "k1"}
+        rc = bench_rendered.corner_radius(b["width"], b["height"], b["focal"],
+                                          b["focal"] * b["aspect"],
+                                          b["width"] / 2 + b["pp_offset"][0],
+                                          b["height"] / 2 + b["pp_offset"][1])
+        fold = (2.0 / 3.0) / np.sqrt(-3.0 * b["k1"])
+        assert rc < 0.9 * fold * (1 + 1e-3)
