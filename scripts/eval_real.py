@@ -225,7 +225,7 @@ def main():
             k0 = report["K_self_calibrated"]
             K0 = np.array([[k0["fx"], k0["skew"], k0["cx"]], [0, k0["fy"], k0["cy"]], [0, 0, 1]])
             row.update(errors(K, Kgt), registered=n, centre_rms=centre_error(centres, gt),
-                       self_calibrated=errors(K0, Kgt))
+                       self_calibrated=errors(K0, Kgt), warnings=report.get("warnings", []))
         else:
             with open(os.path.join(args.work_dir, f"{method}.log")) as f:
                 row["error"] = [l for l in f.read().splitlines() if l.startswith("ERROR")][-1:]
@@ -270,6 +270,7 @@ def main():
         ratio = f"{r['time_ratio_vs_mapper']:.2f}" if "time_ratio_vs_mapper" in r else "-"
         lines.append(f"| {r['method']} | {r['df']:.2f} | {r['duv']:.2f} | {r['dskew']:.2f} | {sc_text} | {cr} | "
                      f"{r['registered']} | {r['seconds']:.1f} | {ratio} |")
+        notes += [f"{r['method']}: WARNING: {w}" for w in r.get("warnings", [])]
     text = "\n".join(lines + ([""] + notes if notes else [])) + "\n"
     print(text)
     with open(out + ".md", "w") as f:

@@ -268,6 +268,16 @@ std::string KeptObservationsRefusal(const MetricBundleAdjustmentSummary& summary
                 "(try another --SelfCalibration.method)");
 }
 
+std::string DistortionWarning(const DistortionCheckResult& check) {
+  if (!check.ran || !check.distortion_found) return "";
+  return StrCat("the images show lens distortion the PINHOLE camera cannot model (k1 ", check.k1,
+                " moves the farthest points by ", check.max_displacement_px,
+                " px; the focal length moves by ", 100.0 * check.relative_focal_change,
+                " % when it is modelled): the model written is likely biased; calibrate with "
+                "--SelfCalibration.camera_model OPENCV, or extract features with "
+                "--ImageReader.camera_model SIMPLE_RADIAL (COLMAP's default)");
+}
+
 SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                                            std::ostream& log) {
   if (!options.Check()) {
@@ -749,6 +759,29 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   const std::string refusal =
       IntrinsicsUncertaintyRefusal(cov, param_names, options.max_intrinsics_relative_stddev);
   if (!refusal.empty()) throw InputError(refusal);
+  if (options.check_distortion && result.camera.model == MetricCameraModel::kPinhole) {
+    timer.Restart();
+    DistortionCheckOptions dc;
+    dc.num_threads = options.metric_ba.num_threads;
+    const DistortionCheckResult check = CheckUnmodelledDistortion(metric, result.camera, dc);
+    timings["distortion_check"] = timer.ElapsedSeconds();
+    log << "distortion check: " << check.message << "\n";
+    report["distortion_check"] = {
+        {"ran", check.ran},
+        {"distortion_found", check.distortion_found},
+        {"message", check.message},
+        {"num_points", check.num_points},
+        {"k1", check.k1},
+        {"max_observed_radius", check.max_observed_radius},
+        {"max_displacement_px", check.max_displacement_px},
+        {"rms_px", check.rms_px},
+        {"rms_k1_px", check.rms_k1_px},
+        {"explained_rms_px", check.explained_rms_px},
+        {"relative_focal_change", check.relative_focal_change},
+        {"params_k1", check.camera_k1.params}};
+    const std::string warning = DistortionWarning(check);
+    if (!warning.empty()) result.warnings.push_back(warning);
+  }
   int model_id = -1;
   std::vector<double> params;
   MetricCameraToColmap(result.camera, &model_id, &params);
@@ -820,6 +853,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
   timings["write"] = timer.ElapsedSeconds();
   timings["total"] = total.ElapsedSeconds();
   report["timings_s"] = timings;
+  report["warnings"] = result.warnings;
   report["options"] = {{"method", SelfCalibrationMethodToString(sc.method)},
                        {"camera_model", options.camera_model},
                        {"orientation_prior", options.orientation_prior},
@@ -832,6 +866,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                        {"min_rotation_deg", options.min_rotation_deg},
                        {"max_intrinsics_relative_stddev", options.max_intrinsics_relative_stddev},
                        {"min_kept_observation_fraction", options.min_kept_observation_fraction},
+                       {"check_distortion", options.check_distortion},
                        {"daq_retry_focal_max", options.daq_retry_focal_max}};
   WriteJsonFileAtomically((std::filesystem::path(options.output_path) / "report.json").string(),
                           report);
@@ -862,6 +897,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       << ba_summary.final_rms_px << " px, " << std::setprecision(1) << total.ElapsedSeconds()
       << " s\n";
   log.unsetf(std::ios::fixed);
+  for (const std::string& w : result.warnings) log << "WARNING: " << w << "\n";
   return result;
 }
 
@@ -908,6 +944,9 @@ int RunSelfCalibrator(int argc, char** argv) {
                            "refuse when the metric BA keeps fewer than this fraction of its "
                            "observations (the camera does not explain the images; <= 0: no "
                            "check)");
+  manager.AddDefaultOption("SelfCalibration.check_distortion", &options.check_distortion,
+                           "with a PINHOLE camera, warn when the images show lens distortion "
+                           "it cannot model (the focal length is then biased)");
   manager.AddDefaultOption("SelfCalibration.retry_calibration_views",
                            &options.retry_calibration_views,
                            "retry on windows of this many views of the registration order when "

@@ -26,6 +26,7 @@
 #include <utility>
 #include <vector>
 
+#include "calib/distortion_check.h"
 #include "calib/intrinsics_covariance.h"
 #include "calib/metric_bundle_adjustment.h"
 #include "calib/metric_registration.h"
@@ -95,6 +96,13 @@ struct SelfCalibratorOptions {
   // focal length 7 % off with a standard deviation of 0.2 %). Good runs keep
   // 99.7-99.99 % (the strecha sequences, the demo). 0: no check.
   double min_kept_observation_fraction = 0.9;
+  // With a PINHOLE output camera: after the metric BA, adjust its longest
+  // tracks again with one radial term free (calib/distortion_check.h) and
+  // warn, with the options to use, when the images show lens distortion the
+  // camera cannot model (the focal length is then biased: 4.5 % on a render
+  // with k1 = -0.15 at a 75 degree field of view). The model is written
+  // either way, as asked.
+  bool check_distortion = true;
   // When the self-calibration fails, its K is implausible (IsPlausibleK), or
   // fewer than retry_min_agreeing_fraction of the upgraded views agree with
   // it (calib/metric_registration.h: ViewAgreesWithK), retry with the plane
@@ -142,7 +150,14 @@ struct SelfCalibratorResult {
   nlohmann::json report;  // what report.json holds
   Eigen::Matrix3d K_self_calibrated = Eigen::Matrix3d::Identity();
   MetricCamera camera;  // after the metric BA
+  // One line each, also in the log (prefixed "WARNING: ") and in report.json
+  // ("warnings"): what the user should know about a model that was written.
+  std::vector<std::string> warnings;
 };
+
+// The warning for a PINHOLE camera whose images show lens distortion
+// (check.distortion_found), naming what to do, or "" when there is none.
+std::string DistortionWarning(const DistortionCheckResult& check);
 
 // Pairs (i, j), i < j, of a maximum spanning tree (Kruskal) of the graph on
 // num_views nodes whose edge weights are given; ties by lower indices. Views

@@ -110,6 +110,11 @@ TEST_F(SelfCalibratorTest, CalibratesAndWritesModelReportAndDatabase) {
   EXPECT_EQ(report["orientation_prior"]["pairs"].size(), 7u);  // a spanning tree of 8 views
   EXPECT_LT(report["metric_bundle_adjustment"]["final_rms_px"].get<double>(), 1.0);
   EXPECT_TRUE(report["metric_bundle_adjustment"]["views_without_observations"].empty());
+  // No distortion in the data: the PINHOLE camera's check ran and found none.
+  EXPECT_TRUE(report["distortion_check"]["ran"].get<bool>()) << report["distortion_check"];
+  EXPECT_FALSE(report["distortion_check"]["distortion_found"].get<bool>());
+  EXPECT_TRUE(report["warnings"].empty());
+  EXPECT_EQ(r.output.find("WARNING"), std::string::npos) << r.output;
 
   // The database: the camera written with prior_focal_length, a backup equal
   // to the original.
@@ -190,6 +195,79 @@ TEST_F(SelfCalibratorTest, AutoCameraModelFollowsTheDatabaseCamera) {
   EXPECT_EQ(r2.output.find("output camera model:"), std::string::npos);
   EXPECT_EQ(CameraModelIdToName(ReadSparseModel(out2.string()).cameras.begin()->second.model_id),
             "PINHOLE");
+}
+
+// Lens distortion in the images of a PINHOLE database: the camera cannot
+// model it, the model is written as asked with a warning naming what to do,
+// and doing it (an OPENCV camera) removes the warning and the focal bias.
+TEST_F(SelfCalibratorTest, LensDistortionInAPinholeDatabaseIsWarnedAbout) {
+  SyntheticScene scene = Scene(8, 0.5, 31);
+  const Eigen::Matrix3d& K = scene.K;
+  const double k1 = -0.2;
+  for (SyntheticObservation& o : scene.observations) {
+    const double u = (o.xy(0) - K(0, 2)) / K(0, 0), v = (o.xy(1) - K(1, 2)) / K(1, 1);
+    const double s = 1 + k1 * (u * u + v * v);
+    o.xy = Eigen::Vector2d(K(0, 0) * u * s + K(0, 2), K(1, 1) * v * s + K(1, 2));
+  }
+  const fs::path db = Database(scene, "database.db");
+  const fs::path out = dir_ / "pinhole";
+  const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
+                                    " --output_path " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("WARNING: the images show lens distortion the PINHOLE camera cannot "
+                          "model"),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("--SelfCalibration.camera_model OPENCV"), std::string::npos);
+  const nlohmann::json report = ReadJsonFile((out / "report.json").string());
+  ASSERT_EQ(report["warnings"].size(), 1u) << report["distortion_check"];
+  EXPECT_TRUE(report["distortion_check"]["distortion_found"].get<bool>());
+  EXPECT_NEAR(report["distortion_check"]["k1"].get<double>(), k1, 0.05);
+  const ModelCamera pinhole = ReadSparseModel(out.string()).cameras.begin()->second;
+  EXPECT_EQ(CameraModelIdToName(pinhole.model_id), "PINHOLE");
+
+  const fs::path out2 = dir_ / "opencv";
+  const CommandResult r2 =
+      RunQuarch("self_calibrator --database_path " + db.string() + " --output_path " +
+                out2.string() + " --SelfCalibration.camera_model OPENCV");
+  ASSERT_EQ(r2.exit_code, 0) << r2.output;
+  EXPECT_EQ(r2.output.find("WARNING"), std::string::npos) << r2.output;
+  const nlohmann::json report2 = ReadJsonFile((out2 / "report.json").string());
+  EXPECT_FALSE(report2.contains("distortion_check"));
+  EXPECT_TRUE(report2["warnings"].empty());
+  const ModelCamera opencv = ReadSparseModel(out2.string()).cameras.begin()->second;
+  const double f = K(0, 0) + K(1, 1);
+  const double err_pinhole = std::abs(pinhole.params[0] + pinhole.params[1] - f) / f;
+  const double err_opencv = std::abs(opencv.params[0] + opencv.params[1] - f) / f;
+  EXPECT_LT(err_opencv, 0.005);
+  EXPECT_LT(err_opencv, err_pinhole) << pinhole.params[0] << " " << opencv.params[0];
+  EXPECT_NEAR(opencv.params[4], k1, 0.05);
+
+  // --SelfCalibration.check_distortion 0: no check, no warning.
+  const fs::path out3 = dir_ / "unchecked";
+  const CommandResult r3 =
+      RunQuarch("self_calibrator --database_path " + db.string() + " --output_path " +
+                out3.string() + " --SelfCalibration.check_distortion 0");
+  ASSERT_EQ(r3.exit_code, 0) << r3.output;
+  EXPECT_EQ(r3.output.find("WARNING"), std::string::npos);
+  EXPECT_FALSE(ReadJsonFile((out3 / "report.json").string()).contains("distortion_check"));
+}
+
+TEST(DistortionWarning, OnlyWhenFoundAndNamesTheOptions) {
+  DistortionCheckResult c;
+  EXPECT_EQ(DistortionWarning(c), "");
+  c.ran = true;
+  EXPECT_EQ(DistortionWarning(c), "");
+  c.distortion_found = true;
+  c.k1 = -0.15;
+  c.max_displacement_px = 12.5;
+  c.relative_focal_change = 0.045;
+  const std::string w = DistortionWarning(c);
+  for (const char* needle : {"-0.15", "12.5 px", "4.5 %", "--SelfCalibration.camera_model OPENCV",
+                             "--ImageReader.camera_model SIMPLE_RADIAL"}) {
+    EXPECT_NE(w.find(needle), std::string::npos) << needle << ": " << w;
+  }
+  EXPECT_EQ(w.find('\n'), std::string::npos);
 }
 
 // The retry on windows of the registration order runs when too few upgraded
