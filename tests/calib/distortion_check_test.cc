@@ -5,7 +5,6 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <iostream>
-#include <random>
 
 #include "tests/calib/metric_scene.h"
 #include "tests/synthetic/synthetic_scene.h"
@@ -14,20 +13,10 @@ namespace quarch {
 namespace {
 
 // The scene's observations through COLMAP's SIMPLE_RADIAL (f, cx, cy, k1),
-// written out here, plus Gaussian noise; the scene's outliers stay.
+// written out independently of the library (test::HandProject), plus noise.
 void DistortedObservations(const SyntheticScene& scene, double f, double cx, double cy,
                            double k1, double noise, uint64_t seed, MetricReconstruction* r) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  for (size_t k = 0; k < r->observations.size(); ++k) {
-    auto& o = r->observations[k];
-    if (scene.observations[k].outlier) continue;
-    const Eigen::Vector3d x = scene.R[o.view] * scene.points[o.point] + scene.t[o.view];
-    const double u = x(0) / x(2), v = x(1) / x(2);
-    const double s = 1 + k1 * (u * u + v * v);
-    const double nx = normal(rng), ny = normal(rng);
-    o.xy = Eigen::Vector2d(f * u * s + cx + noise * nx, f * v * s + cy + noise * ny);
-  }
+  test::Reproject(scene, MetricCameraModel::kSimpleRadial, {f, cx, cy, k1}, noise, seed, r);
 }
 
 struct Adjusted {

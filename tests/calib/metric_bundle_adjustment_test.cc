@@ -36,47 +36,8 @@ MetricReconstruction ToMetric(const SyntheticScene& scene) {
   return test::TrueMetricReconstruction(scene);
 }
 
-// COLMAP's distortion, written out independently of the library (expanded
-// polynomials): (u, v) -> distorted normalised coordinates, then pixels.
-Eigen::Vector2d HandProject(MetricCameraModel model, const std::vector<double>& p, double u,
-                            double v) {
-  const double r2 = u * u + v * v;
-  switch (model) {
-    case MetricCameraModel::kPinhole:
-      return {p[0] * u + p[2], p[1] * v + p[3]};
-    case MetricCameraModel::kSimpleRadial:
-      return {p[0] * (u + p[3] * u * r2) + p[1], p[0] * (v + p[3] * v * r2) + p[2]};
-    case MetricCameraModel::kRadial: {
-      const double s = 1 + p[3] * r2 + p[4] * r2 * r2;
-      return {p[0] * u * s + p[1], p[0] * v * s + p[2]};
-    }
-    case MetricCameraModel::kOpenCV: {
-      const double k1 = p[4], k2 = p[5], p1 = p[6], p2 = p[7];
-      const double s = 1 + k1 * r2 + k2 * r2 * r2;
-      const double xd = u * s + 2 * p1 * u * v + p2 * (3 * u * u + v * v);
-      const double yd = v * s + 2 * p2 * u * v + p1 * (u * u + 3 * v * v);
-      return {p[0] * xd + p[2], p[1] * yd + p[3]};
-    }
-  }
-  return {0, 0};
-}
-
-// Replaces the observations by the projections through a camera with
-// distortion (HandProject) plus Gaussian noise; outliers of the scene stay.
-void Reproject(const SyntheticScene& scene, MetricCameraModel model,
-               const std::vector<double>& params, double noise, uint64_t seed,
-               MetricReconstruction* r) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> normal(0.0, 1.0);
-  for (size_t k = 0; k < r->observations.size(); ++k) {
-    auto& o = r->observations[k];
-    if (scene.observations[k].outlier) continue;
-    const Eigen::Vector3d x = scene.R[o.view] * scene.points[o.point] + scene.t[o.view];
-    o.xy = HandProject(model, params, x(0) / x(2), x(1) / x(2));
-    const double nx = normal(rng), ny = normal(rng);
-    o.xy += noise * Eigen::Vector2d(nx, ny);
-  }
-}
+using test::HandProject;
+using test::Reproject;
 
 void Perturb(uint64_t seed, double rotation_deg, double translation, double point,
              MetricReconstruction* r) {
