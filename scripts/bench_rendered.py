@@ -27,7 +27,10 @@ A refusal is the right answer when the images do not determine the camera
 (e.g. a narrow field of view with few views; `colmap mapper` then often fails
 too); a wrong model is never. A model written with a warning (report.json's
 "warnings", e.g. lens distortion a PINHOLE camera cannot model) keeps its
-outcome and is also counted as warned.
+outcome and is also counted as warned. With a PINHOLE camera each row also
+carries its distortion check (k1, the displacement at the farthest observation,
+the RMS it explains, how far the focal length moves; see self_calibrator's
+--SelfCalibration.check_distortion).
 
 Prints a table per scene and per method, a summary per method, and one final
 JSON line: {"scenes", "tolerance", "methods": {method: {"calibrated", "wrong",
@@ -172,7 +175,8 @@ def main():
             kind, focal, pp, error = outcome(r, Kgt, args.tolerance)
             rows.append({"scene": i, "camera": cam, "method": r["method"], "outcome": kind,
                          "focal_error": focal, "pp_error": pp, "error": error,
-                         "warnings": r.get("warnings", []), "seconds": r.get("seconds")})
+                         "warnings": r.get("warnings", []), "seconds": r.get("seconds"),
+                         "distortion_check": r.get("distortion_check")})
         if not args.keep:
             shutil.rmtree(scene, ignore_errors=True)
 

@@ -226,6 +226,11 @@ def main():
             K0 = np.array([[k0["fx"], k0["skew"], k0["cx"]], [0, k0["fy"], k0["cy"]], [0, 0, 1]])
             row.update(errors(K, Kgt), registered=n, centre_rms=centre_error(centres, gt),
                        self_calibrated=errors(K0, Kgt), warnings=report.get("warnings", []))
+            dc = report.get("distortion_check")
+            if dc:  # a PINHOLE camera's check (self_calibrator --SelfCalibration.check_distortion)
+                row["distortion_check"] = {k: dc.get(k) for k in (
+                    "distortion_found", "k1", "max_displacement_px", "explained_rms_px",
+                    "relative_focal_change")}
         else:
             with open(os.path.join(args.work_dir, f"{method}.log")) as f:
                 row["error"] = [l for l in f.read().splitlines() if l.startswith("ERROR")][-1:]
