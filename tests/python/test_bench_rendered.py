@@ -3,8 +3,9 @@
 One seeded scene (5 views, the fastest rendering, no mapper) through the script: the
 final JSON names every method with its outcome counts, each row its drawn camera and an
 outcome among calibrated / wrong / refused with its errors (or its error line), and the
-same seed draws the same camera again. The scene is not required to calibrate: a
-refusal is a valid outcome of the bench, which counts it.
+same seed draws the same camera again; a model written from that undistorted
+render carries a distortion check that found nothing. The scene is not required to
+calibrate: a refusal is a valid outcome of the bench, which counts it.
 
 Needs the quarch binary ($QUARCH_BUILD_DIR, default <repo>/build) and `colmap`.
 """
@@ -47,6 +48,11 @@ def test_one_seeded_scene(tmp_path):
         assert not row["warnings"]
     else:
         assert row["focal_error"] >= 0 and row["pp_error"] >= 0
+        # A PINHOLE database of an undistorted render: the distortion check ran
+        # and found none (no warning).
+        dc = row["distortion_check"]
+        assert dc is not None and dc["distortion_found"] is False, dc
+        assert dc["explained_rms_px"] < 0.1 and not row["warnings"]
         assert (row["outcome"] == "calibrated") == (row["focal_error"] <= out["tolerance"])
     # The scene's images are removed unless --keep.
     assert not (tmp_path / "w" / "scene00").exists()
