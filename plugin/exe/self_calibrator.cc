@@ -227,26 +227,43 @@ std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
       "other heights or tilts");
 }
 
+bool OtherSelfCalibrationMethod(SelfCalibrationMethod method, SelfCalibrationMethod* other) {
+  if (method == SelfCalibrationMethod::kQuarchMultistart) {
+    *other = SelfCalibrationMethod::kDaqBranchAndPrune;
+    return true;
+  }
+  if (method == SelfCalibrationMethod::kDaqBranchAndPrune) {
+    *other = SelfCalibrationMethod::kQuarchMultistart;
+    return true;
+  }
+  return false;
+}
+
 std::string SelfCalibrationFailureHint(SelfCalibrationStatus status,
-                                       SelfCalibrationMethod method) {
-  const char* other = method == SelfCalibrationMethod::kDaqBranchAndPrune
-                          ? "--SelfCalibration.method quarch_multistart"
-                          : "--SelfCalibration.method daq_branch_and_prune";
+                                       SelfCalibrationMethod method, bool other_method_tried) {
+  const std::string other_name = method == SelfCalibrationMethod::kDaqBranchAndPrune
+                                     ? "--SelfCalibration.method quarch_multistart"
+                                     : "--SelfCalibration.method daq_branch_and_prune";
+  // "<sep> or try X", or once tried "; X was tried too and did no better".
+  auto or_other = [&](const char* sep) {
+    return other_method_tried ? StrCat("; ", other_name, " was tried too and did no better")
+                              : StrCat(sep, " or try ", other_name);
+  };
   switch (status) {
     case SelfCalibrationStatus::kNoFeasibleDaq:
     case SelfCalibrationStatus::kDaqAtBounds:
       return StrCat("; --DaqBranchAndPrune.focal_min, focal_max, skew_max, principal_point_max "
-                    "and retry_focal_max set the bounds; or try ", other);
+                    "and retry_focal_max set the bounds", or_other(";"));
     case SelfCalibrationStatus::kQuarcInfeasible:
     case SelfCalibrationStatus::kQuarchInfeasible:
       return StrCat("; no plane at infinity agrees with the orientation prior (the pairs of "
                     "report.json's orientation_prior less than 120 degrees apart): the images "
                     "determine the camera poorly (too few views, a narrow field of view or "
-                    "little rotation); add views from other positions, or try ", other);
+                    "little rotation); add views from other positions", or_other(","));
     case SelfCalibrationStatus::kDiacNotPositiveDefinite:
       return StrCat("; the plane at infinity found gives no real camera: the images determine "
                     "the camera poorly (too few views, a narrow field of view or little "
-                    "rotation); add views from other positions, or try ", other);
+                    "rotation); add views from other positions", or_other(","));
     default:
       return "";
   }
@@ -471,22 +488,28 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       first.anchored_at_calibration_view;
   // Retry on windows of the registration order (see SelfCalibratorOptions):
   // each window's plane and DIAC upgrade every view, and the candidate of
-  // lowest agreement cost is kept.
+  // lowest agreement cost is kept. Then, if K is still weakly supported, the
+  // other of the two main methods on every view and on the same windows
+  // (retry_other_method).
   const int window = std::min(options.retry_calibration_views, num_views);
   int best_agreeing = first.agreeing;
   double best_cost = first.cost;
   const int min_agreeing =
       static_cast<int>(std::ceil(options.retry_min_agreeing_fraction * num_views));
-  if (window >= 3 && window < num_views && best_agreeing < min_agreeing) {
+  SelfCalibrationMethod other_method;
+  const bool windows = window >= 3 && window < num_views;
+  const bool other = options.retry_other_method && OtherSelfCalibrationMethod(sc.method, &other_method);
+  bool other_method_tried = false;
+  if ((windows || other) && best_agreeing < min_agreeing) {
     const std::string reason =
         !calibration.success() ? calibration.message
         : best_agreeing < 0    ? "implausible K"
                                : StrCat("only ", best_agreeing, " of ", num_views,
                                         " upgraded views agree with K");
-    log << "K " << (!calibration.success() ? "not found" : best_agreeing < 0 ? "implausible"
-                                                                              : "weakly supported")
-        << " (" << reason << "): again with the plane at infinity from windows of " << window
-        << " views along the order of registration\n";
+    auto status_word = [&]() {
+      return !calibration.success() ? "not found" : best_agreeing < 0 ? "implausible"
+                                                                       : "weakly supported";
+    };
     // Windows starting at 0, window / 2, ..., and one ending at the last view.
     std::vector<std::vector<int>> subsets;
     std::vector<std::string> labels;
@@ -499,90 +522,127 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       subsets.push_back(views);
       labels.push_back(StrCat(what, " ", start + 1, "-", start + size));
     };
-    {
-      const int step = std::max(1, window / 2);
-      int start = 0;
-      for (; start + window <= num_views; start += step) add_window(order, "registered", start, window);
-      if (start - step + window < num_views) add_window(order, "registered", num_views - window, window);
-    }
     nlohmann::json attempts = nlohmann::json::array();
-    int used = -1;
-    auto try_subsets = [&](size_t first) {
-      for (size_t k = first; k < subsets.size() && best_agreeing < num_views; ++k) {
-        SelfCalibrationOptions retry = sc;
-        retry.calibration_views = subsets[k];
+    int used = -1;  // index into attempts
+    // The most views agreeing with a plausible K of the method being tried
+    // (-1: none plausible yet), which decides the smaller windows.
+    int method_agreeing = first.agreeing;
+    // One candidate: `o` on `views` (every view when empty), logged as
+    // `label`, kept when its agreement cost is lower.
+    auto try_candidate = [&](SelfCalibrationOptions o, const std::vector<int>& views,
+                             const std::string& label) {
+      if (!views.empty()) {
+        o.calibration_views = views;
         std::vector<char> in_subset(num_views, 0);
-        for (int v : retry.calibration_views) in_subset[v] = 1;
+        for (int v : views) in_subset[v] = 1;
         std::vector<std::pair<std::pair<int, int>, double>> edges;
         for (const auto& e : view_graph) {
           if (in_subset[e.first.first] && in_subset[e.first.second]) edges.push_back(e);
         }
-        retry.orientation_pairs = PairsUnder120(MaximumSpanningTree(num_views, edges));
-        Calibrated calibrated = calibrate(retry);
-        SelfCalibrationResult& candidate = calibrated.result;
-        const int agreeing = calibrated.agreeing;
-        const double cost = calibrated.cost;
-        const bool anchored_at_window = calibrated.anchored_at_calibration_view;
-        log << "window " << k + 1 << " (" << labels[k] << "): "
-            << SelfCalibrationStatusToString(candidate.status);
-        if (candidate.success()) {
-          log << ", fx " << candidate.K(0, 0) << ", fy " << candidate.K(1, 1) << ", cx "
-              << candidate.K(0, 2) << ", cy " << candidate.K(1, 2) << ", skew "
-              << candidate.K(0, 1) << "; "
-              << (agreeing < 0 ? std::string("implausible")
-                               : StrCat(agreeing, " of ", num_views, " views agree, cost ",
-                                        cost))
-              << (anchored_at_window ? " (upgrade anchored at the window)" : "");
-        }
-        log << "\n";
-        nlohmann::json names = nlohmann::json::array();
-        for (int v : retry.calibration_views) names.push_back(projective.views[v].name);
-        nlohmann::json attempt = {{"calibration_views", names},
-                                  {"status", SelfCalibrationStatusToString(candidate.status)},
-                                  {"message", candidate.message},
-                                  {"plausible", agreeing >= 0},
-                                  {"agreeing_views", std::max(agreeing, 0)},
-                                  {"agreement_cost", JsonNumber(cost)},
-                                  {"upgrade_anchored_at_window", anchored_at_window}};
-        if (candidate.success()) attempt["K"] = KToJson(candidate.K);
-        attempts.push_back(attempt);
-        if (cost < best_cost) {
-          best_agreeing = agreeing;
-          best_cost = cost;
-          used = static_cast<int>(k);
-          calibration = candidate;
-        }
+        o.orientation_pairs = PairsUnder120(MaximumSpanningTree(num_views, edges));
+      }
+      Calibrated calibrated = calibrate(o);
+      SelfCalibrationResult& candidate = calibrated.result;
+      const int agreeing = calibrated.agreeing;
+      const double cost = calibrated.cost;
+      const bool anchored_at_window = calibrated.anchored_at_calibration_view;
+      log << label << ": " << SelfCalibrationStatusToString(candidate.status);
+      if (candidate.success()) {
+        log << ", fx " << candidate.K(0, 0) << ", fy " << candidate.K(1, 1) << ", cx "
+            << candidate.K(0, 2) << ", cy " << candidate.K(1, 2) << ", skew " << candidate.K(0, 1)
+            << "; "
+            << (agreeing < 0 ? std::string("implausible")
+                             : StrCat(agreeing, " of ", num_views, " views agree, cost ", cost))
+            << (anchored_at_window ? " (upgrade anchored at the window)" : "");
+      }
+      log << "\n";
+      nlohmann::json names = nlohmann::json::array();
+      for (int v : o.calibration_views) names.push_back(projective.views[v].name);
+      nlohmann::json attempt = {{"method", SelfCalibrationMethodToString(o.method)},
+                                {"calibration_views", names},
+                                {"status", SelfCalibrationStatusToString(candidate.status)},
+                                {"message", candidate.message},
+                                {"plausible", agreeing >= 0},
+                                {"agreeing_views", std::max(agreeing, 0)},
+                                {"agreement_cost", JsonNumber(cost)},
+                                {"upgrade_anchored_at_window", anchored_at_window}};
+      if (candidate.success()) attempt["K"] = KToJson(candidate.K);
+      attempts.push_back(attempt);
+      method_agreeing = std::max(method_agreeing, agreeing);
+      if (cost < best_cost) {
+        best_agreeing = agreeing;
+        best_cost = cost;
+        used = static_cast<int>(attempts.size()) - 1;
+        calibration = candidate;
       }
     };
-    try_subsets(0);
-    // No plausible K yet: smaller windows (down to 4 views), every start,
-    // along the registration order and along the views' image_id order (often
-    // the capture order).
-    if (best_agreeing < 0) {
-      std::vector<int> by_id(num_views);
-      std::iota(by_id.begin(), by_id.end(), 0);
-      const size_t first = subsets.size();
-      for (int size = window; size >= std::min(window, 4); --size) {
-        for (int start = 0; start + size <= num_views; ++start) {
-          add_window(order, "registered", start, size);
-          add_window(by_id, "image order", start, size);
-        }
+    auto try_subsets = [&](const SelfCalibrationOptions& o, size_t first, const char* suffix) {
+      for (size_t k = first; k < subsets.size() && best_agreeing < num_views; ++k) {
+        try_candidate(o, subsets[k], StrCat("window ", k + 1, " (", labels[k], ")", suffix));
       }
-      log << "no plausible K: " << subsets.size() - first << " more windows of "
-          << std::min(window, 4) << "-" << window << " views\n";
-      try_subsets(first);
+    };
+    // The windows of one method, and if it has no plausible K yet, smaller windows
+    // (down to 4 views), every start, along the registration order and along
+    // the views' image_id order (often the capture order).
+    size_t num_large_windows = 0;
+    auto try_windows = [&](const SelfCalibrationOptions& o, const char* suffix) {
+      if (!windows) return;
+      if (subsets.empty()) {
+        const int step = std::max(1, window / 2);
+        int start = 0;
+        for (; start + window <= num_views; start += step) add_window(order, "registered", start, window);
+        if (start - step + window < num_views) add_window(order, "registered", num_views - window, window);
+        num_large_windows = subsets.size();
+      }
+      try_subsets(o, 0, suffix);
+      if (method_agreeing < 0) {
+        if (subsets.size() == num_large_windows) {
+          std::vector<int> by_id(num_views);
+          std::iota(by_id.begin(), by_id.end(), 0);
+          for (int size = window; size >= std::min(window, 4); --size) {
+            for (int start = 0; start + size <= num_views; ++start) {
+              add_window(order, "registered", start, size);
+              add_window(by_id, "image order", start, size);
+            }
+          }
+        }
+        log << "no plausible K: " << subsets.size() - num_large_windows << " more windows of "
+            << std::min(window, 4) << "-" << window << " views\n";
+        try_subsets(o, num_large_windows, suffix);
+      }
+    };
+    if (windows) {
+      log << "K " << status_word() << " (" << reason << "): again with the plane at infinity "
+          << "from windows of " << window << " views along the order of registration\n";
+      try_windows(sc, "");
+    }
+    if (other && best_agreeing < min_agreeing) {
+      SelfCalibrationOptions o = sc;
+      o.method = other_method;
+      const std::string name = SelfCalibrationMethodToString(other_method);
+      log << "K " << status_word() << " (" << std::max(best_agreeing, 0) << " of " << num_views
+          << " upgraded views agree): again with " << name
+          << (windows ? " on every view and on the same windows" : " on every view") << "\n";
+      other_method_tried = true;
+      method_agreeing = -1;
+      try_candidate(o, {}, StrCat(name, ", every view"));
+      try_windows(o, StrCat(", ", name).c_str());
     }
     report["self_calibration_retry"] = {{"reason", reason},
-                                        {"window", window},
+                                        {"window", windows ? window : 0},
+                                        {"other_method", other_method_tried
+                                                             ? SelfCalibrationMethodToString(other_method)
+                                                             : ""},
                                         {"attempts", attempts},
                                         {"used_attempt", used}};
     if (used >= 0) {
-      log << "kept window " << used + 1 << ": " << best_agreeing << " of " << num_views
+      log << "kept attempt " << used + 1 << " (" << attempts[used]["method"].get<std::string>()
+          << "): " << best_agreeing << " of " << num_views
           << " upgraded views agree with its K (lowest agreement cost, " << best_cost << ")\n";
       PrintSelfCalibrationStages(calibration, log);
       report["self_calibration"] = calibration_json(calibration);
     } else {
-      log << "no window did better than the first calibration\n";
+      log << "no retry did better than the first calibration\n";
     }
   }
   report["self_calibration_agreeing_views"] = std::max(best_agreeing, 0);
@@ -592,7 +652,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
     throw InputError(StrCat("self-calibration failed (",
                             SelfCalibrationStatusToString(calibration.status),
                             "): ", calibration.message,
-                            SelfCalibrationFailureHint(calibration.status, sc.method)));
+                            SelfCalibrationFailureHint(calibration.status, sc.method,
+                                                       other_method_tried)));
   }
   result.K_self_calibrated = calibration.K;
   log << "K: fx " << calibration.K(0, 0) << ", fy " << calibration.K(1, 1) << ", cx "
@@ -867,6 +928,7 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
                        {"max_intrinsics_relative_stddev", options.max_intrinsics_relative_stddev},
                        {"min_kept_observation_fraction", options.min_kept_observation_fraction},
                        {"check_distortion", options.check_distortion},
+                       {"retry_other_method", options.retry_other_method},
                        {"daq_retry_focal_max", options.daq_retry_focal_max}};
   WriteJsonFileAtomically((std::filesystem::path(options.output_path) / "report.json").string(),
                           report);
@@ -951,6 +1013,10 @@ int RunSelfCalibrator(int argc, char** argv) {
                            &options.retry_calibration_views,
                            "retry on windows of this many views of the registration order when "
                            "K is not found, implausible or weakly supported (0: no retry)");
+  manager.AddDefaultOption("SelfCalibration.retry_other_method", &options.retry_other_method,
+                           "when K is still not found or weakly supported, self-calibrate again "
+                           "with the other method (quarch_multistart <-> daq_branch_and_prune) "
+                           "and keep the better supported K");
   manager.AddDefaultOption("SelfCalibration.retry_min_agreeing_fraction",
                            &options.retry_min_agreeing_fraction,
                            "retry when fewer than this fraction of the upgraded views agree with K");

@@ -113,6 +113,18 @@ struct SelfCalibratorOptions {
   // retry.
   int retry_calibration_views = 6;
   double retry_min_agreeing_fraction = 0.5;
+  // Then, when K is still not found, implausible or supported by fewer than
+  // retry_min_agreeing_fraction of the views: the other of the two main
+  // methods (quarch_multistart <-> daq_branch_and_prune; not for the paper's
+  // single-start variants) on every view and on the same windows, its K kept
+  // when its agreement cost is lower. The two fail on different databases:
+  // on six COLMAP databases of one 8-view telephoto render (session 35) the
+  // multistart's first K was supported by 1 of 8 views on four, and the DAQ
+  // search's retries found 7 of 8 on two of those; on another the DAQ
+  // search's K (1 of 8, every retry window at its bounds) led the metric BA
+  // to a wrong minimum (camera centres 5 % of the scene off, 0.293 px RMS)
+  // where the multistart's windows (4 of 8) led to the right one (0.272 px).
+  bool retry_other_method = true;
   // The bounds of a plausible camera (calib/self_calibration.h: IsPlausibleK;
   // the multistart keeps only such K): fy / fx within [1 / max_aspect_ratio,
   // max_aspect_ratio] and |skew| <= max_relative_skew * fx. A self-calibrated
@@ -177,7 +189,13 @@ std::string IntrinsicsUncertaintyRefusal(const IntrinsicsCovariance& cov,
 // What a user can do about a failed self-calibration of `status` by
 // `method` (the options that matter, what the images lack), as "; ..." to
 // append to the error, or "" when there is nothing to add.
-std::string SelfCalibrationFailureHint(SelfCalibrationStatus status, SelfCalibrationMethod method);
+// (other_method_tried: the other method ran too, SelfCalibratorOptions::
+// retry_other_method, and is named as tried rather than suggested.)
+std::string SelfCalibrationFailureHint(SelfCalibrationStatus status, SelfCalibrationMethod method,
+                                       bool other_method_tried = false);
+
+// quarch_multistart <-> daq_branch_and_prune; false for the other methods.
+bool OtherSelfCalibrationMethod(SelfCalibrationMethod method, SelfCalibrationMethod* other);
 
 // Why the camera is refused after the metric BA for the observations it
 // removed, or "" when it is not (SelfCalibratorOptions::

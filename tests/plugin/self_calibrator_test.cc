@@ -283,11 +283,13 @@ TEST_F(SelfCalibratorTest, RetryOnWindowsKeepsTheBestSupportedK) {
   options.metric_registration.max_focal_deviation = 1e-12;
   options.metric_registration.max_principal_point_deviation = 1e-12;
   options.retry_calibration_views = 6;
+  options.retry_other_method = false;
   std::ostringstream log;
   const SelfCalibratorResult result = RunSelfCalibratorImpl(options, log);
   const nlohmann::json& retry = result.report["self_calibration_retry"];
   ASSERT_TRUE(retry.is_object()) << log.str();
   EXPECT_EQ(retry["window"].get<int>(), 6);
+  EXPECT_EQ(retry["other_method"], "");
   // Windows start at 0, 3 and (to end at the last view) 4.
   ASSERT_EQ(retry["attempts"].size(), 3u);
   // The kept candidate (the first calibration, used_attempt -1, or a
@@ -309,6 +311,31 @@ TEST_F(SelfCalibratorTest, RetryOnWindowsKeepsTheBestSupportedK) {
   EXPECT_LE(result.report["self_calibration_agreeing_views"].get<int>(), 1);
   const Eigen::Matrix3d& K = scene.K;
   EXPECT_NEAR(result.K_self_calibrated(0, 0), K(0, 0), 0.05 * K(0, 0));
+
+  // retry_other_method (the default): still weakly supported after the
+  // windows, so daq_branch_and_prune runs on every view and on the same
+  // three windows; the kept candidate is still the one of lowest cost.
+  options.retry_other_method = true;
+  options.output_path = (dir_ / "model_other").string();
+  std::ostringstream log_other;
+  const SelfCalibratorResult other = RunSelfCalibratorImpl(options, log_other);
+  const nlohmann::json& retry2 = other.report["self_calibration_retry"];
+  EXPECT_EQ(retry2["other_method"], "daq_branch_and_prune") << log_other.str();
+  ASSERT_EQ(retry2["attempts"].size(), 7u) << log_other.str();
+  for (int k = 0; k < 7; ++k) {
+    EXPECT_EQ(retry2["attempts"][k]["method"], k < 3 ? "quarch_multistart" : "daq_branch_and_prune");
+    EXPECT_EQ(retry2["attempts"][k]["calibration_views"].size(), k == 3 ? 10u : 6u);
+  }
+  const double kept_cost2 = other.report["self_calibration_agreement_cost"].get<double>();
+  for (const auto& attempt : retry2["attempts"]) {
+    if (attempt["agreement_cost"].is_number()) {
+      EXPECT_GE(attempt["agreement_cost"].get<double>(), kept_cost2);
+    }
+  }
+  EXPECT_NE(log_other.str().find("again with daq_branch_and_prune on every view and on the same "
+                                 "windows"),
+            std::string::npos)
+      << log_other.str();
 
   // With the default tolerances every view agrees: no retry.
   options.metric_registration = MetricRegistrationOptions();
@@ -467,10 +494,30 @@ TEST_F(SelfCalibratorTest, ImplausibleCameraIsRefused) {
 // refused with the options that set them, the database untouched.
 TEST_F(SelfCalibratorTest, DaqBoundsExcludingTheCameraAreNamed) {
   const fs::path db = Database(Scene(6, 0.0, 38), "daq_bounds.db");
-  ExpectRefused(db,
-                "--SelfCalibration.method daq_branch_and_prune --DaqBranchAndPrune.focal_min 2 "
-                "--DaqBranchAndPrune.focal_max 3",
-                {"self-calibration failed", "--DaqBranchAndPrune.focal_min"});
+  const std::string daq =
+      "--SelfCalibration.method daq_branch_and_prune --DaqBranchAndPrune.focal_min 2 "
+      "--DaqBranchAndPrune.focal_max 3";
+  ExpectRefused(db, daq + " --SelfCalibration.retry_other_method 0",
+                {"self-calibration failed", "--DaqBranchAndPrune.focal_min",
+                 "or try --SelfCalibration.method quarch_multistart"});
+  // By default the other method runs when the DAQ search finds nothing, and
+  // calibrates (its K kept).
+  const fs::path out = dir_ / "other_method";
+  const CommandResult r = RunQuarch("self_calibrator --database_path " + db.string() +
+                                    " --output_path " + out.string() + " " + daq);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("again with quarch_multistart on every view"), std::string::npos)
+      << r.output;
+  const nlohmann::json report = ReadJsonFile((out / "report.json").string());
+  const nlohmann::json& retry = report["self_calibration_retry"];
+  EXPECT_EQ(retry["other_method"], "quarch_multistart");
+  const int used = retry["used_attempt"].get<int>();
+  ASSERT_GE(used, 0);
+  EXPECT_EQ(retry["attempts"][used]["method"], "quarch_multistart");
+  const ModelCamera camera = ReadSparseModel(out.string()).cameras.begin()->second;
+  const SyntheticScene scene = Scene(6, 0.0, 38);
+  EXPECT_NEAR(camera.params[0], scene.K(0, 0), 1e-3 * scene.K(0, 0));
+  EXPECT_NEAR(camera.params[1], scene.K(1, 1), 1e-3 * scene.K(1, 1));
 }
 
 // A metric BA that keeps too few of its observations is refused, the
@@ -622,6 +669,25 @@ TEST(KeptObservationsRefusal, RefusesBelowTheFraction) {
   EXPECT_EQ(KeptObservationsRefusal(summary, 0.0), "");
   summary.num_observations_input = 0;
   EXPECT_EQ(KeptObservationsRefusal(summary, 0.9), "");
+}
+
+TEST(OtherSelfCalibrationMethod, TheTwoMainMethodsOnly) {
+  SelfCalibrationMethod other;
+  ASSERT_TRUE(OtherSelfCalibrationMethod(SelfCalibrationMethod::kQuarchMultistart, &other));
+  EXPECT_EQ(other, SelfCalibrationMethod::kDaqBranchAndPrune);
+  ASSERT_TRUE(OtherSelfCalibrationMethod(SelfCalibrationMethod::kDaqBranchAndPrune, &other));
+  EXPECT_EQ(other, SelfCalibrationMethod::kQuarchMultistart);
+  for (SelfCalibrationMethod m : {SelfCalibrationMethod::kQuarcM, SelfCalibrationMethod::kQuarchM,
+                                  SelfCalibrationMethod::kQuarchStarM}) {
+    EXPECT_FALSE(OtherSelfCalibrationMethod(m, &other));
+  }
+  // Once tried, the other method is named as tried, not suggested.
+  const std::string hint = SelfCalibrationFailureHint(
+      SelfCalibrationStatus::kNoFeasibleDaq, SelfCalibrationMethod::kDaqBranchAndPrune, true);
+  EXPECT_NE(hint.find("--SelfCalibration.method quarch_multistart was tried too"),
+            std::string::npos)
+      << hint;
+  EXPECT_EQ(hint.find("or try"), std::string::npos) << hint;
 }
 
 TEST(SelfCalibrationFailureHint, NamesTheOptionsAndTheOtherMethod) {
