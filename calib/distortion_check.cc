@@ -102,7 +102,8 @@ DistortionCheckResult CheckUnmodelledDistortion(const MetricReconstruction& reco
       out.distortion_found ? "lens distortion found" : "no lens distortion found",
       ": with k1 free (", out.num_points, " longest tracks) k1 = ", out.k1, ", ",
       out.max_displacement_px, " px at the farthest observation, RMS ", out.rms_px, " -> ",
-      out.rms_k1_px, " px (", out.explained_rms_px, " px explained), focal length ", f0, " -> ", f1, " (", 100.0 * out.relative_focal_change,
+      out.rms_k1_px, " px (", out.explained_rms_px, " px explained), focal length ", f0, " -> ",
+      f1, " (", 100.0 * out.relative_focal_change,
       " %)");
   return out;
 }

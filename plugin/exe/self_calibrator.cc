@@ -498,7 +498,8 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       static_cast<int>(std::ceil(options.retry_min_agreeing_fraction * num_views));
   SelfCalibrationMethod other_method;
   const bool windows = window >= 3 && window < num_views;
-  const bool other = options.retry_other_method && OtherSelfCalibrationMethod(sc.method, &other_method);
+  const bool other =
+      options.retry_other_method && OtherSelfCalibrationMethod(sc.method, &other_method);
   bool other_method_tried = false;
   if ((windows || other) && best_agreeing < min_agreeing) {
     const std::string reason =
@@ -590,8 +591,12 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       if (subsets.empty()) {
         const int step = std::max(1, window / 2);
         int start = 0;
-        for (; start + window <= num_views; start += step) add_window(order, "registered", start, window);
-        if (start - step + window < num_views) add_window(order, "registered", num_views - window, window);
+        for (; start + window <= num_views; start += step) {
+          add_window(order, "registered", start, window);
+        }
+        if (start - step + window < num_views) {
+          add_window(order, "registered", num_views - window, window);
+        }
         num_large_windows = subsets.size();
       }
       try_subsets(o, 0, suffix);
@@ -628,11 +633,11 @@ SelfCalibratorResult RunSelfCalibratorImpl(const SelfCalibratorOptions& options,
       try_candidate(o, {}, StrCat(name, ", every view"));
       try_windows(o, StrCat(", ", name).c_str());
     }
+    const std::string other_method_name =
+        other_method_tried ? SelfCalibrationMethodToString(other_method) : "";
     report["self_calibration_retry"] = {{"reason", reason},
                                         {"window", windows ? window : 0},
-                                        {"other_method", other_method_tried
-                                                             ? SelfCalibrationMethodToString(other_method)
-                                                             : ""},
+                                        {"other_method", other_method_name},
                                         {"attempts", attempts},
                                         {"used_attempt", used}};
     if (used >= 0) {

@@ -73,13 +73,15 @@ TEST(DistortionCheck, FindsTheDistortionAPinholeCameraAbsorbs) {
   EXPECT_GT(std::abs(f_pin / f - 1.0), 2 * std::abs(f_k1 / f - 1.0));
   EXPECT_NEAR(c.relative_focal_change, (f_k1 - f_pin) / f_pin, 1e-12);
   EXPECT_LT(c.rms_k1_px, 0.75);
-  EXPECT_NEAR(c.explained_rms_px, std::sqrt(c.rms_px * c.rms_px - c.rms_k1_px * c.rms_k1_px), 1e-12);
+  EXPECT_NEAR(c.explained_rms_px,
+              std::sqrt(c.rms_px * c.rms_px - c.rms_k1_px * c.rms_k1_px), 1e-12);
   EXPECT_GT(c.explained_rms_px, 0.2);
   // The displacement at the farthest observation, recomputed: |k1| r^3 f.
   double rmax = 0;
   for (const auto& o : a.r.observations) {
-    rmax = std::max(rmax, std::hypot((o.xy(0) - c.camera_k1.PrincipalPointX()) / c.camera_k1.FocalLengthX(),
-                                     (o.xy(1) - c.camera_k1.PrincipalPointY()) / c.camera_k1.FocalLengthY()));
+    const MetricCamera& k = c.camera_k1;
+    rmax = std::max(rmax, std::hypot((o.xy(0) - k.PrincipalPointX()) / k.FocalLengthX(),
+                                     (o.xy(1) - k.PrincipalPointY()) / k.FocalLengthY()));
   }
   EXPECT_GT(rmax, 0.5);
   EXPECT_NEAR(c.max_observed_radius, rmax, 1e-12);
@@ -124,7 +126,8 @@ TEST(DistortionCheck, OnlyForAPinholeCamera) {
   EXPECT_NE(c.message.find("PINHOLE"), std::string::npos) << c.message;
   MetricReconstruction empty = a.r;
   empty.observations.resize(5);
-  const DistortionCheckResult e = CheckUnmodelledDistortion(empty, a.camera, DistortionCheckOptions());
+  const DistortionCheckResult e =
+      CheckUnmodelledDistortion(empty, a.camera, DistortionCheckOptions());
   EXPECT_FALSE(e.ran);
   DistortionCheckOptions bad;
   bad.min_explained_rms_px = -1.0;

@@ -323,7 +323,8 @@ TEST_F(SelfCalibratorTest, RetryOnWindowsKeepsTheBestSupportedK) {
   EXPECT_EQ(retry2["other_method"], "daq_branch_and_prune") << log_other.str();
   ASSERT_EQ(retry2["attempts"].size(), 7u) << log_other.str();
   for (int k = 0; k < 7; ++k) {
-    EXPECT_EQ(retry2["attempts"][k]["method"], k < 3 ? "quarch_multistart" : "daq_branch_and_prune");
+    EXPECT_EQ(retry2["attempts"][k]["method"],
+              k < 3 ? "quarch_multistart" : "daq_branch_and_prune");
     EXPECT_EQ(retry2["attempts"][k]["calibration_views"].size(), k == 3 ? 10u : 6u);
   }
   const double kept_cost2 = other.report["self_calibration_agreement_cost"].get<double>();
