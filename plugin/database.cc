@@ -784,10 +784,7 @@ DatabaseSummary Summarise(sqlite3* db, bool check_integrity, const std::string& 
 
   if (state.images.empty()) summary.warnings.push_back("the database has no images");
   if (state.cameras.size() > 1) {
-    bool identical = true;
-    for (const auto& c : state.cameras) {
-      identical = identical && SameModelSizeAndParams(c, state.cameras.front());
-    }
+    const bool identical = AllSameModelSizeAndParams(state.cameras);
     summary.warnings.push_back(
         StrCat("the database has ", state.cameras.size(),
                " cameras; quarch self-calibrates one camera shared by all images (COLMAP "

@@ -95,6 +95,15 @@ inline bool SameModelSizeAndParams(const DatabaseCamera& a, const DatabaseCamera
          a.params == b.params;
 }
 
+// Every camera the same as the first by SameModelSizeAndParams (true when
+// there are none): cameras quarch calibrates as one.
+inline bool AllSameModelSizeAndParams(const std::vector<DatabaseCamera>& cameras) {
+  for (const DatabaseCamera& c : cameras) {
+    if (!SameModelSizeAndParams(c, cameras.front())) return false;
+  }
+  return true;
+}
+
 struct DatabaseImage {
   int64_t image_id = -1;
   std::string name;

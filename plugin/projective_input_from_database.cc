@@ -48,11 +48,7 @@ ProjectiveInput ProjectiveInputFromDatabase(const DatabaseContents& db,
     for (const DatabaseCamera& c : db.cameras) {
       if (c.camera_id < first->camera_id) first = &c;
     }
-    bool identical = true;
-    for (const DatabaseCamera& c : db.cameras) {
-      identical = identical && SameModelSizeAndParams(c, *first);
-    }
-    if (!identical) {
+    if (!AllSameModelSizeAndParams(db.cameras)) {
       std::ostringstream ids;
       for (size_t k = 0; k < db.cameras.size(); ++k) {
         ids << (k ? ", " : "") << db.cameras[k].camera_id;

@@ -40,6 +40,15 @@ Adjusted PinholeBundleAdjustment(const SyntheticScene& scene, MetricReconstructi
   return out;
 }
 
+// The check on the adjusted scene (2 threads), its message printed.
+DistortionCheckResult Check(const Adjusted& a) {
+  DistortionCheckOptions options;
+  options.num_threads = 2;
+  DistortionCheckResult c = CheckUnmodelledDistortion(a.r, a.camera, options);
+  std::cout << c.message << "\n";
+  return c;
+}
+
 SyntheticScene Scene() {
   SyntheticSceneOptions so;
   so.num_views = 10;
@@ -58,11 +67,8 @@ TEST(DistortionCheck, FindsTheDistortionAPinholeCameraAbsorbs) {
   MetricReconstruction r = test::TrueMetricReconstruction(scene);
   DistortedObservations(scene, f, cx, cy, -0.1, 0.5, 7, &r);
   const Adjusted a = PinholeBundleAdjustment(scene, r);
-  DistortionCheckOptions options;
-  options.num_threads = 2;
-  const DistortionCheckResult c = CheckUnmodelledDistortion(a.r, a.camera, options);
+  const DistortionCheckResult c = Check(a);
   SCOPED_TRACE(c.message);
-  std::cout << c.message << "\n";
   ASSERT_TRUE(c.ran);
   EXPECT_TRUE(c.distortion_found);
   EXPECT_NEAR(c.k1, -0.1, 0.02);
@@ -101,11 +107,8 @@ TEST(DistortionCheck, NoDistortionIsNotReported) {
     DistortedObservations(scene, scene.K(0, 0), scene.K(0, 2), scene.K(1, 2), 0.0, 1.0, seed, &r);
     const Adjusted a = PinholeBundleAdjustment(scene, r);
     const MetricCamera before = a.camera;
-    DistortionCheckOptions options;
-    options.num_threads = 2;
-    const DistortionCheckResult c = CheckUnmodelledDistortion(a.r, a.camera, options);
+    const DistortionCheckResult c = Check(a);
     SCOPED_TRACE(c.message);
-    std::cout << c.message << "\n";
     ASSERT_TRUE(c.ran);
     EXPECT_FALSE(c.distortion_found);
     EXPECT_LT(c.max_displacement_px, 1.0);
